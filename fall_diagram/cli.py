@@ -1,0 +1,166 @@
+"""`fall-diagram run|compare FILE`: simulate scenarios and compare gain strategies."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from fall_diagram.scenario import METHODS, ScenarioError, load_scenario
+
+# Columns of comparison.md: (metrics key, header, format).
+TABLE = (
+    ("impact_time_s", "impact t (s)", "{:.4f}"),
+    ("impact_speed_mps", "impact v (m/s)", "{:.2f}"),
+    ("peak_imu_accel_z_mps2", "peak IMU a_z (m/s²)", "{:.0f}"),
+    ("peak_imu_accel_z_filtered_mps2", "peak a_z 10 ms avg (m/s²)", "{:.0f}"),
+    ("peak_imu_jerk_mps3", "peak jerk (m/s³)", "{:.0f}"),
+    ("knee_margin", "min R/L knee margin (rad)", "{:.3f}"),
+    ("min_joint_limit_margin_rad", "min joint margin (rad)", "{:.3f}"),
+    ("time_at_joint_limit_s", "time at a limit (s)", "{:.3f}"),
+    ("max_torque_ratio", "max |τ_cmd|/τ_max", "{:.2f}"),
+    ("torque_saturated_fraction", "saturated fraction", "{:.3f}"),
+    ("peak_sole_force", "peak sole force (N)", "{:.0f}"),
+    ("qp_failures", "QP failures", "{}"),
+    ("realtime_factor", "real-time factor", "{:.2f}"),
+)
+
+
+def _cell(metrics: dict, key: str, fmt: str) -> str:
+    if key == "knee_margin":
+        margins = metrics.get("joint_limit_margin_rad", {})
+        value = min(margins.get("R_KNEE_P", float("nan")), margins.get("L_KNEE_P", float("nan")))
+    elif key == "peak_sole_force":
+        f = metrics.get("peak_contact_force_N", {})
+        value = max(f.get("r_sole", 0.0), f.get("l_sole", 0.0))
+    else:
+        value = metrics.get(key)
+    if value is None:
+        return "–"
+    try:
+        return fmt.format(value)
+    except (TypeError, ValueError):
+        return str(value)
+
+
+def comparison_table(all_metrics: dict[str, dict]) -> str:
+    header = "| method | " + " | ".join(h for _, h, _ in TABLE) + " |"
+    rule = "|---" * (len(TABLE) + 1) + "|"
+    rows = [
+        f"| {method} | " + " | ".join(_cell(m, k, f) for k, _, f in TABLE) + " |"
+        for method, m in all_metrics.items()
+    ]
+    return "\n".join([header, rule, *rows]) + "\n"
+
+
+def _summary(m: dict) -> str:
+    imp = m.get("impact_time_s")
+    lines = [
+        f"scenario {m['scenario']}  method {m['method']}",
+        f"  first impact: {m.get('first_impact_body')} at "
+        + (f"{imp:.4f} s, {m['impact_speed_mps']:.2f} m/s" if imp is not None else "none"),
+        f"  peak IMU a_z {m['peak_imu_accel_z_mps2']:.0f} m/s^2 "
+        f"(10 ms avg {m['peak_imu_accel_z_filtered_mps2']:.0f}), "
+        f"peak jerk {m['peak_imu_jerk_mps3']:.0f} m/s^3",
+        f"  min joint-limit margin {m['min_joint_limit_margin_rad']:.3f} rad "
+        f"({m['min_joint_limit_margin_joint']}), time at a limit {m['time_at_joint_limit_s']:.3f} s",
+        f"  max |tau_cmd|/tau_max {m['max_torque_ratio']:.2f} ({m['max_torque_ratio_joint']}), "
+        f"saturated fraction {m['torque_saturated_fraction']:.3f}",
+    ]
+    if "qp_failures" in m:
+        lines.append(
+            f"  QP: {m['qp_failures']} failures, solve median {m['qp_solve_ms_median']:.3f} ms,"
+            f" tick median {m['qp_tick_ms_median']:.3f} ms"
+        )
+    lines.append(
+        f"  {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.1f} s "
+        f"(real-time factor {m['realtime_factor']:.2f})"
+    )
+    return "\n".join(lines)
+
+
+def _out_dir(args, scenario) -> Path:
+    return Path(args.out) if args.out else Path(scenario.output_dir) / scenario.name
+
+
+def cmd_run(args) -> int:
+    from fall_diagram.simulate import run, stderr_progress
+
+    scenario = load_scenario(args.file, args.scenario)
+    method = args.method or scenario.controller.method
+    out = _out_dir(args, scenario)
+    result = run(scenario, method, out, progress=stderr_progress(method),
+                 record=False if args.no_recording else None)
+    print(_summary(result.metrics))
+    print(f"  wrote {out}/metrics.json, log.npz" + (", recording.html" if result.html else ""))
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from fall_diagram.plots import plot_all
+    from fall_diagram.simulate import run, stderr_progress
+
+    scenario = load_scenario(args.file, args.scenario)
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    for m in methods:
+        if m not in METHODS:
+            raise ScenarioError(f"--methods: '{m}' is not one of {', '.join(METHODS)}")
+    out = _out_dir(args, scenario)
+    runs = {}
+    for method in methods:
+        runs[method] = run(scenario, method, out / method, progress=stderr_progress(method),
+                           record=False if args.no_recording else None)
+        print(_summary(runs[method].metrics))
+    table = comparison_table({m: r.metrics for m, r in runs.items()})
+    (out / "comparison.md").write_text(
+        f"# {scenario.name}: gain strategies compared\n\n"
+        f"Scenario file `{args.file}`; plant step {scenario.plant.time_step} s, "
+        f"{scenario.plant.contact_model} contact ({scenario.plant.discrete_contact_approximation}), "
+        f"control period {scenario.controller.control_period} s.\n\n" + table
+    )
+    plots = plot_all(runs, out)
+    print()
+    print(table)
+    print(f"wrote {out}/comparison.md, " + ", ".join(p.name for p in plots)
+          + f", and {out}/<method>/...")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="fall-diagram",
+        description="HRP-4 falls with adaptive PD gains (Samy et al., ICRA 2017) in Drake.",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    for name, help_ in (("run", "simulate one method"), ("compare", "simulate several methods")):
+        s = sub.add_parser(name, help=help_)
+        s.add_argument("file", help="scenario YAML file")
+        s.add_argument("--scenario", help="scenario name in the file (needed if it has several)")
+        s.add_argument("--out", help="output directory (default: <output_dir>/<scenario>)")
+        s.add_argument("--no-recording", action="store_true", help="skip the Meshcat recording")
+        if name == "run":
+            s.add_argument("--method", choices=METHODS, help="override controller.method")
+        else:
+            s.add_argument("--methods", default=",".join(METHODS),
+                           help=f"comma-separated methods (default: {','.join(METHODS)})")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return cmd_run(args) if args.command == "run" else cmd_compare(args)
+    except ScenarioError as e:
+        print(f"fall-diagram: error: {e}", file=sys.stderr)
+        return 2
+    except Exception as e:  # SimulationError and friends: one line, no traceback
+        from fall_diagram.simulate import SimulationError
+
+        if isinstance(e, SimulationError):
+            print(f"fall-diagram: error: {e}", file=sys.stderr)
+            return 1
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""Per-run metrics from the logs (written to metrics.json; other tools read these keys)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+# A joint is "at its limit" when closer than this to a position limit (rad): the mechanical
+# stop of the simulation is a stiff constraint that the joint may slightly overrun.
+LIMIT_TOLERANCE_RAD = 0.02
+# Window of the moving average of the IMU acceleration (s): per-sample peaks depend on the
+# step and the contact model, the 10 ms average far less (see docs/reproduction.md).
+FILTER_WINDOW_S = 0.010
+
+
+def moving_average(x: np.ndarray, window: int) -> np.ndarray:
+    """Centered moving average along axis 0 (same length; the edges average what exists)."""
+    x = np.asarray(x, dtype=float)
+    if window <= 1:
+        return x.copy()
+    kernel = np.ones(window)
+    num = np.apply_along_axis(lambda c: np.convolve(c, kernel, mode="same"), 0, x)
+    den = np.convolve(np.ones(len(x)), kernel, mode="same")
+    return num / (den[:, None] if x.ndim > 1 else den)
+
+
+def _peak_abs(x: np.ndarray) -> float:
+    return float(np.max(np.abs(x))) if len(x) else 0.0
+
+
+def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float) -> dict:
+    """Metrics of a finished run. `fall` is the FallDiagram, `logs` the arrays of log.npz."""
+    robot = fall.robot
+    plant = fall.plant
+    scenario = fall.scenario
+    t = logs["t"]
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else scenario.plant.time_step
+    x = logs["state"]
+    q = x[:, robot.q_index]
+    names = [b.name for b in robot.impact_bodies]
+
+    m: dict = {"scenario": scenario.name, "method": fall.method}
+    impact_times = logs["impact_times"][-1]
+    touched = {n: float(ti) for n, ti in zip(names, impact_times) if ti >= 0}
+    m["impact_times_s"] = touched
+    if touched:
+        first = min(touched, key=touched.get)
+        t_imp = touched[first]
+        m["first_impact_body"] = first
+        m["impact_time_s"] = t_imp
+        # speed of the first impacting body at the last logged sample before its impact
+        k = int(np.searchsorted(t, t_imp) - 1)
+        k = max(k, 0)
+        ctx = plant.CreateDefaultContext()
+        plant.SetPositionsAndVelocities(ctx, robot.model_instance, x[k])
+        spec = robot.impact_bodies[names.index(first)]
+        V = robot.body(spec.body).EvalSpatialVelocityInWorld(ctx)
+        m["impact_speed_mps"] = float(np.linalg.norm(V.translational()))
+    else:
+        m["first_impact_body"] = None
+        m["impact_time_s"] = None
+        m["impact_speed_mps"] = None
+
+    a = logs["imu"]
+    window = max(1, int(round(FILTER_WINDOW_S / dt)))
+    a_f = moving_average(a, window)
+    m["peak_imu_accel_z_mps2"] = _peak_abs(a[:, 2])
+    m["peak_imu_accel_norm_mps2"] = float(np.max(np.linalg.norm(a, axis=1)))
+    m["peak_imu_accel_z_filtered_mps2"] = _peak_abs(a_f[:, 2])
+    m["rms_imu_accel_z_mps2"] = float(np.sqrt(np.mean(a[:, 2] ** 2)))
+    # jerk of the 10 ms average: a per-sample derivative would mostly measure the step
+    jerk = np.gradient(a_f, dt, axis=0) if len(t) > 2 else np.zeros_like(a_f)
+    m["peak_imu_jerk_mps3"] = float(np.max(np.linalg.norm(jerk, axis=1)))
+
+    margin = np.minimum(q - robot.lower, robot.upper - q)
+    per_joint = margin.min(axis=0)
+    m["min_joint_limit_margin_rad"] = float(per_joint.min())
+    m["min_joint_limit_margin_joint"] = robot.motors[int(np.argmin(per_joint))]
+    m["joint_limit_margin_rad"] = {n: float(v) for n, v in zip(robot.motors, per_joint)}
+    at_limit = margin < LIMIT_TOLERANCE_RAD
+    m["time_at_joint_limit_s"] = float(np.any(at_limit, axis=1).sum() * dt)
+    m["time_at_joint_limit_per_joint_s"] = {
+        n: float(s * dt) for n, s in zip(robot.motors, at_limit.sum(axis=0)) if s > 0
+    }
+
+    tau_cmd = logs["tau_unclipped"]
+    ratio = np.abs(tau_cmd) / robot.effort_limit
+    m["max_torque_ratio"] = float(ratio.max())
+    m["max_torque_ratio_joint"] = robot.motors[int(np.argmax(ratio.max(axis=0)))]
+    m["torque_saturated_fraction"] = float(np.mean(np.any(ratio > 1.0, axis=1)))
+    applied = logs["actuation"][:, robot.actuator_index]
+    m["max_applied_torque_ratio"] = float((np.abs(applied) / robot.effort_limit).max())
+
+    f = logs["contact_forces"]
+    m["peak_contact_force_N"] = {
+        n: float(v) for n, v in zip(names + ["other"], f.max(axis=0))
+    }
+    m["contact_impulse_Ns"] = {
+        n: float(v) for n, v in zip(names + ["other"], f.sum(axis=0) * dt)
+    }
+
+    if "qp_status" in logs:
+        m.update(fall.controller.status_metrics(logs))
+
+    sim_time = float(t[-1] - t[0]) if len(t) else 0.0
+    m["sim_time_s"] = sim_time
+    m["wall_time_s"] = float(wall_time_s)
+    m["realtime_factor"] = float(sim_time / wall_time_s) if wall_time_s > 0 else None
+    m["plant_time_step_s"] = scenario.plant.time_step
+    m["contact_model"] = (
+        f"{scenario.plant.contact_model}/{scenario.plant.discrete_contact_approximation}"
+    )
+    m["control_period_s"] = scenario.controller.control_period
+    return m

@@ -1,0 +1,1 @@
+"""Drake LeafSystems of the fall diagram."""

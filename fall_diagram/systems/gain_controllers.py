@@ -1,0 +1,129 @@
+"""Controllers that feed the PdActuator's q_ref, v_ref, kp, kd: the baseline gain strategies.
+
+Every controller shares the same ports (``GainController``), so a strategy, including the
+adaptive-gains QP controller, plugs into the diagram in the same place.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from fall_diagram.robot import Robot
+
+
+class GainController(LeafSystem):
+    """Base class: periodic controller with the PD's references and gains as its state.
+
+    .. pydrake_system::
+
+        name: GainController
+        input_ports:
+        - state
+        - impact_times
+        - q_frozen
+        output_ports:
+        - q_ref
+        - v_ref
+        - kp
+        - kd
+
+    The outputs are discrete state updated every ``period`` (zero-order hold between ticks),
+    starting at t = 0 with ``q_init`` and the stiff gains. With ``impact_tick_step`` (the
+    plant step), an extra tick runs at the first step after a new impact body touches,
+    as an impact-detection interrupt would: the gains switch within a plant step of the
+    impact instead of up to a control period later. Subclasses implement
+    ``compute(context, x, impact_times, q_frozen) -> (q_ref, v_ref, kp, kd)``.
+    """
+
+    def __init__(self, robot: Robot, q_init: np.ndarray, kp_stiff: np.ndarray,
+                 kd_stiff: np.ndarray, period: float, impact_tick_step: float | None = None):
+        super().__init__()
+        self.robot = robot
+        nu = robot.nu
+        nx = robot.plant.num_positions() + robot.plant.num_velocities()
+        self.q_init = np.asarray(q_init, dtype=float).copy()
+        self.kp_stiff = np.asarray(kp_stiff, dtype=float).copy()
+        self.kd_stiff = np.asarray(kd_stiff, dtype=float).copy()
+        self.period = float(period)
+        self.state_port = self.DeclareVectorInputPort("state", nx)
+        self.impact_times_port = self.DeclareVectorInputPort(
+            "impact_times", len(robot.impact_bodies)
+        )
+        self.q_frozen_port = self.DeclareVectorInputPort("q_frozen", nu)
+        self._q_ref_index = self.DeclareDiscreteState(self.q_init)
+        self._v_ref_index = self.DeclareDiscreteState(np.zeros(nu))
+        self._kp_index = self.DeclareDiscreteState(self.kp_stiff)
+        self._kd_index = self.DeclareDiscreteState(self.kd_stiff)
+        # number of impact bodies seen at the last tick, to detect a new impact
+        self._seen_index = self.DeclareDiscreteState(np.zeros(1))
+        self._step = impact_tick_step if impact_tick_step else self.period
+        self._ticks_per_period = int(round(self.period / self._step))
+        self.DeclarePeriodicDiscreteUpdateEvent(self._step, 0.0, self._update)
+        self.DeclareStateOutputPort("q_ref", self._q_ref_index)
+        self.DeclareStateOutputPort("v_ref", self._v_ref_index)
+        self.DeclareStateOutputPort("kp", self._kp_index)
+        self.DeclareStateOutputPort("kd", self._kd_index)
+
+    def reference(self, q_frozen: np.ndarray) -> np.ndarray:
+        """q_ref: the frozen pre-impact posture where a chain touched, else the initial one."""
+        return np.where(np.isnan(q_frozen), self.q_init, q_frozen)
+
+    def compute(self, context, x, impact_times, q_frozen):
+        raise NotImplementedError
+
+    def _update(self, context, discrete_state) -> None:
+        impact_times = self.impact_times_port.Eval(context)
+        n_touched = float(np.count_nonzero(impact_times >= 0))
+        n_seen = context.get_discrete_state(self._seen_index).get_value()[0]
+        step_number = int(round(context.get_time() / self._step))
+        if step_number % self._ticks_per_period != 0 and n_touched == n_seen:
+            return  # not a control tick: hold the outputs
+        discrete_state.get_mutable_vector(self._seen_index).SetFromVector([n_touched])
+        q_ref, v_ref, kp, kd = self.compute(
+            context,
+            self.state_port.Eval(context),
+            impact_times,
+            self.q_frozen_port.Eval(context),
+        )
+        discrete_state.get_mutable_vector(self._q_ref_index).SetFromVector(q_ref)
+        discrete_state.get_mutable_vector(self._v_ref_index).SetFromVector(v_ref)
+        discrete_state.get_mutable_vector(self._kp_index).SetFromVector(kp)
+        discrete_state.get_mutable_vector(self._kd_index).SetFromVector(kd)
+
+
+class BaselineGainController(GainController):
+    """stiff, oneshot and zero: fixed gains that switch, at most once per motor, at impact.
+
+    ``kp_low``/``kd_low`` are the gains of the compliant motors: the stiff gains for
+    ``stiff`` (nothing switches), predefined low gains for ``oneshot``, zeros for ``zero``.
+    With ``scope == "all"`` every motor switches at the first impact of any body; with
+    ``"chains"`` only the motors of the chains whose bodies touched.
+    """
+
+    def __init__(self, robot: Robot, q_init, kp_stiff, kd_stiff, kp_low, kd_low,
+                 scope: str, period: float, impact_tick_step: float | None = None):
+        super().__init__(robot, q_init, kp_stiff, kd_stiff, period, impact_tick_step)
+        if scope not in ("all", "chains"):
+            raise ValueError(f"scope must be 'all' or 'chains', not '{scope}'")
+        self.kp_low = np.asarray(kp_low, dtype=float).copy()
+        self.kd_low = np.asarray(kd_low, dtype=float).copy()
+        self.scope = scope
+
+    def compliant_motors(self, impact_times: np.ndarray) -> np.ndarray:
+        """Boolean mask of the motors on low gains."""
+        touched = np.flatnonzero(impact_times >= 0)
+        mask = np.zeros(self.robot.nu, dtype=bool)
+        if len(touched) == 0:
+            return mask
+        if self.scope == "all":
+            mask[:] = True
+        else:
+            mask[self.robot.chain_motors_of_bodies(list(touched))] = True
+        return mask
+
+    def compute(self, context, x, impact_times, q_frozen):
+        mask = self.compliant_motors(impact_times)
+        kp = np.where(mask, self.kp_low, self.kp_stiff)
+        kd = np.where(mask, self.kd_low, self.kd_stiff)
+        return self.reference(q_frozen), np.zeros(self.robot.nu), kp, kd

@@ -1,0 +1,112 @@
+"""Which impact bodies (soles, knees, hands) touched, when, and the posture just before."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.multibody.plant import ContactResults
+from pydrake.systems.framework import LeafSystem
+
+from fall_diagram.robot import Robot
+
+
+class ImpactMonitor(LeafSystem):
+    """Latches each impact body's first contact from the plant's contact results.
+
+    .. pydrake_system::
+
+        name: ImpactMonitor
+        input_ports:
+        - state
+        - contact_results
+        output_ports:
+        - impact_times
+        - q_frozen
+        - contact_forces
+
+    Runs at the plant step. An impact body touches when the normal force of the contacts
+    involving it exceeds ``force_threshold``. ``impact_times[k]`` is the time of body k's
+    first touch (-1 before). ``q_frozen`` holds, for each motor of an impacted body's chain,
+    the joint position at the plant step just before that chain's first impact (NaN for
+    motors not frozen yet): the reference the compliant PD holds (paper V: "q_ref is set to
+    the current configuration just before the impact"). ``contact_forces`` is the normal
+    force on each impact body, then the total on all other robot bodies (N), for logging.
+    """
+
+    def __init__(self, robot: Robot, force_threshold: float, period: float, inspector=None):
+        super().__init__()
+        self._robot = robot
+        self._threshold = float(force_threshold)
+        self._inspector = inspector
+        nb = len(robot.impact_bodies)
+        nx = robot.plant.num_positions() + robot.plant.num_velocities()
+        self._state_port = self.DeclareVectorInputPort("state", nx)
+        self._contact_port = self.DeclareAbstractInputPort(
+            "contact_results", robot.plant.get_contact_results_output_port().Allocate()
+        )
+        self._times_index = self.DeclareDiscreteState(-np.ones(nb))
+        self._frozen_index = self.DeclareDiscreteState(np.full(robot.nu, np.nan))
+        self._last_q_index = self.DeclareDiscreteState(np.zeros(robot.nu))
+        self._first_update_index = self.DeclareDiscreteState(np.ones(1))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareStateOutputPort("impact_times", self._times_index)
+        self.DeclareStateOutputPort("q_frozen", self._frozen_index)
+        self.DeclareVectorOutputPort("contact_forces", nb + 1, self._calc_forces)
+        self._motors_of_body = [
+            np.array([robot.motor(m) for m in spec.motors], dtype=int)
+            for spec in robot.impact_bodies
+        ]
+
+    def normal_forces(self, contact_results: ContactResults) -> np.ndarray:
+        """Normal force magnitude per impact body, then the rest of the robot (N)."""
+        robot = self._robot
+        nb = len(robot.impact_bodies)
+        forces = np.zeros(nb + 1)
+        robot_bodies = set(int(b) for b in robot.plant.GetBodyIndices(robot.model_instance))
+
+        def add(body_index: int, fn: float) -> None:
+            k = robot.impact_body_index.get(body_index)
+            if k is not None:
+                forces[k] += fn
+            elif body_index in robot_bodies:
+                forces[nb] += fn
+
+        for i in range(contact_results.num_point_pair_contacts()):
+            info = contact_results.point_pair_contact_info(i)
+            fn = abs(float(np.dot(info.contact_force(), info.point_pair().nhat_BA_W)))
+            add(int(info.bodyA_index()), fn)
+            add(int(info.bodyB_index()), fn)
+        if self._inspector is not None:
+            plant = robot.plant
+            for i in range(contact_results.num_hydroelastic_contacts()):
+                info = contact_results.hydroelastic_contact_info(i)
+                surface = info.contact_surface()
+                f = info.F_Ac_W().translational()
+                n = np.mean([surface.face_normal(j) for j in range(surface.num_faces())], axis=0)
+                fn = abs(float(np.dot(f, n / max(np.linalg.norm(n), 1e-12))))
+                for gid in (surface.id_M(), surface.id_N()):
+                    body = plant.GetBodyFromFrameId(self._inspector.GetFrameId(gid))
+                    if body is not None:
+                        add(int(body.index()), fn)
+        return forces
+
+    def _calc_forces(self, context, output) -> None:
+        output.SetFromVector(self.normal_forces(self._contact_port.Eval(context)))
+
+    def _update(self, context, discrete_state) -> None:
+        t = context.get_time()
+        q = self._robot.joint_positions(self._state_port.Eval(context))
+        times = context.get_discrete_state(self._times_index).get_value().copy()
+        frozen = context.get_discrete_state(self._frozen_index).get_value().copy()
+        first = context.get_discrete_state(self._first_update_index).get_value()[0] > 0
+        last_q = q if first else context.get_discrete_state(self._last_q_index).get_value()
+        forces = self.normal_forces(self._contact_port.Eval(context))
+        for k in range(len(times)):
+            if times[k] < 0 and forces[k] > self._threshold:
+                times[k] = t
+                motors = self._motors_of_body[k]
+                not_yet = motors[np.isnan(frozen[motors])]
+                frozen[not_yet] = last_q[not_yet]
+        discrete_state.get_mutable_vector(self._times_index).SetFromVector(times)
+        discrete_state.get_mutable_vector(self._frozen_index).SetFromVector(frozen)
+        discrete_state.get_mutable_vector(self._last_q_index).SetFromVector(q)
+        discrete_state.get_mutable_vector(self._first_update_index).SetFromVector([0.0])

@@ -1,0 +1,72 @@
+"""The HTML recording: written headlessly, self-contained, with the animation; rendered."""
+
+import base64
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from conftest import drop_scenario
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    from fall_diagram.simulate import run
+
+    out = tmp_path_factory.mktemp("rec")
+    s = drop_scenario(0.6)
+    s.recording.enabled = True
+    result = run(s, "stiff", out)
+    return out, result
+
+
+def test_outputs_written(recorded):
+    out, result = recorded
+    for name in ("metrics.json", "log.npz", "recording.html"):
+        assert (out / name).is_file(), name
+
+
+def meshcat_commands(html: str) -> list[bytes]:
+    """The msgpack commands that Drake's StaticHtml inlines as base64 data: URLs."""
+    marker = "data:application/octet-binary;base64,"
+    return [base64.b64decode(chunk.split('"', 1)[0]) for chunk in html.split(marker)[1:]]
+
+
+def test_html_is_self_contained_with_animation(recorded):
+    out, result = recorded
+    html = (out / "recording.html").read_text()
+    commands = meshcat_commands(html)
+    robot_links = [c for c in commands if b"set_object" in c and b"/hrp4/" in c]
+    assert len(robot_links) >= 20  # the robot's geometry is inlined
+    animations = [c for c in commands if c.startswith(b"\x83") and b"set_animation" in c]
+    assert len(animations) == 1
+    # the animation holds tracks for the robot's links over the whole run
+    assert animations[0].count(b"/drake/visualizer/hrp4/") >= 20
+    # no external resources needed: no script loaded from a server
+    assert 'src="http' not in html
+
+
+def test_html_renders_in_headless_chromium(recorded, tmp_path):
+    """Renders the recording with WebGL (SwiftShader) and checks the image is not blank."""
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("chromium is not installed (Debian package 'chromium'); render not checked")
+    out, _ = recorded
+    shot = tmp_path / "shot.png"
+    cmd = [
+        chromium, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+        "--use-angle=swiftshader", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={tempfile.mkdtemp()}", "--window-size=800,600",
+        "--virtual-time-budget=8000", f"--screenshot={shot}",
+        (out / "recording.html").resolve().as_uri(),
+    ]
+    subprocess.run(cmd, capture_output=True, timeout=120)
+    assert shot.is_file()
+    from PIL import Image
+
+    image = Image.open(shot).convert("RGB")
+    colors = image.getcolors(maxcolors=1 << 20)
+    assert colors is not None and len(colors) > 50, "screenshot looks blank"

@@ -1,0 +1,108 @@
+"""Every scenario file loads and runs briefly; bad input gives a clear one-line error."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO, SCENARIOS
+from fall_diagram.scenario import ScenarioError, load_scenario, scenario_names
+
+SCENARIO_FILES = sorted(SCENARIOS.glob("*.yaml"))
+
+
+def all_scenarios():
+    for f in SCENARIO_FILES:
+        for name in scenario_names(f):
+            yield pytest.param(f, name, id=f"{f.stem}:{name}")
+
+
+def test_there_are_scenarios():
+    assert any(f.name == "drop_1m.yaml" for f in SCENARIO_FILES)
+
+
+@pytest.mark.parametrize("path,name", list(all_scenarios()))
+def test_scenario_smoke(path, name):
+    from fall_diagram.simulate import run
+
+    scenario = load_scenario(path, name)
+    result = run(scenario, duration=0.05, record=False)
+    assert result.metrics["sim_time_s"] == pytest.approx(0.05)
+
+
+def test_drop_1m_is_the_paper_experiment():
+    s = load_scenario(SCENARIOS / "drop_1m.yaml", "drop_1m")
+    assert s.initial.drop_height == 1.0 and s.duration == 2.0
+    assert s.controller.control_period == 0.005
+    assert s.initial.joint_positions["R_KNEE_P"] > 0  # knees slightly bent
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    "text,expected",
+    [
+        ("s:\n  durration: 1.0\n", "unknown field 'durration'"),
+        ("s:\n  controller: {methd: stiff}\n", "unknown field 'controller.methd'"),
+        ("s:\n  duration: fast\n", "field 'duration': expected a number"),
+        ("s:\n  controller: {method: bogus}\n", "controller.method"),
+        ("s:\n  model: {file: no_such_robot.urdf}\n", "no such model file"),
+        ("s:\n  plant: {time_step: 0.001}\n  controller: {control_period: 0.0025}\n",
+         "whole multiple"),
+        ("s:\n  duration: -1\n", "duration"),
+    ],
+)
+def test_bad_input_names_file_and_field(tmp_path, text, expected):
+    path = write(tmp_path, text)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert str(path) in message and expected in message, message
+    assert "\n" not in message
+
+
+def test_unknown_joint_name_is_reported(tmp_path):
+    from fall_diagram.diagram import MakeFallDiagram
+
+    path = write(tmp_path, "s:\n  initial: {joint_positions: {R_KNEE: 0.3}}\n")
+    with pytest.raises(ScenarioError, match="R_KNEE"):
+        MakeFallDiagram(load_scenario(path))
+
+
+def test_joint_outside_limits_is_reported(tmp_path):
+    from fall_diagram.diagram import MakeFallDiagram
+
+    path = write(tmp_path, "s:\n  initial: {joint_positions: {R_KNEE_P: -0.5}}\n")
+    with pytest.raises(ScenarioError, match="outside the joint limits"):
+        MakeFallDiagram(load_scenario(path))
+
+
+def test_several_scenarios_need_a_name(tmp_path):
+    path = write(tmp_path, "a: {duration: 1.0}\nb: {duration: 2.0}\n")
+    with pytest.raises(ScenarioError, match="--scenario"):
+        load_scenario(path)
+    assert load_scenario(path, "b").duration == 2.0
+    with pytest.raises(ScenarioError, match="no scenario named 'c'"):
+        load_scenario(path, "c")
+
+
+def test_cli_error_is_one_line_without_traceback(tmp_path):
+    path = write(tmp_path, "s:\n  durration: 1.0\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "fall_diagram.cli", "run", str(path)],
+        capture_output=True, text=True, cwd=REPO,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0
+    assert "durration" in proc.stderr and str(path) in proc.stderr
+
+
+def test_missing_scenario_file():
+    with pytest.raises(ScenarioError, match="no such scenario file"):
+        load_scenario(REPO / "scenarios" / "nope.yaml")

@@ -224,8 +224,9 @@ def MakeFallDiagram(
     builder.Connect(state, monitor.GetInputPort("state"))
     builder.Connect(state, controller.GetInputPort("state"))
     builder.Connect(plant.get_contact_results_output_port(), monitor.GetInputPort("contact_results"))
-    for name in ("impact_times", "q_frozen"):
-        builder.Connect(monitor.GetOutputPort(name), controller.GetInputPort(name))
+    for name in ("impact_times", "q_frozen", "contact_forces"):
+        if controller.HasInputPort(name):
+            builder.Connect(monitor.GetOutputPort(name), controller.GetInputPort(name))
     for name in ("q_ref", "v_ref", "kp", "kd"):
         builder.Connect(controller.GetOutputPort(name), pd.GetInputPort(name))
     builder.Connect(pd.GetOutputPort("actuation"), plant.get_actuation_input_port(model_instance))
@@ -260,8 +261,8 @@ def MakeFallDiagram(
     log("contact_forces", monitor.GetOutputPort("contact_forces"))
     log("impact_times", monitor.GetOutputPort("impact_times"))
     if controller.HasOutputPort("qp_status"):
-        sink = LogVectorOutput(controller.GetOutputPort("qp_status"), builder,
-                               scenario.controller.control_period)
+        # at the plant step: impact-triggered ticks fall between control periods
+        sink = LogVectorOutput(controller.GetOutputPort("qp_status"), builder, dt)
         sink.set_name("log_qp_status")
         loggers["qp_status"] = sink
 

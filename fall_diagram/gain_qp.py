@@ -13,29 +13,32 @@ coefficients lambda, by solving the QP of eqs. (10)-(15):
          H_S qdd + C_S - (J^T G)_S lambda = diag(e_S) K + diag(edot_S) B       (15)
          tau_lo_S <= diag(e_S) K + diag(edot_S) B <= tau_hi_S                  (12), (15)
          tau_lo_NS <= H_NS qdd + C_NS - (J^T G)_NS lambda <= tau_hi_NS         (15)
-         (-vbar - v_c)/dT <= J_c qdd + Jdot_c v <= (vbar - v_c)/dT             (11)
+         (-vbar - V_c)/dT <= J_c qdd + Jdot_c v <= (vbar - V_c)/dT             (11)
          -qdd_bar <= qdd <= qdd_bar, lambda >= 0, K >= 0, B >= 0               (13)
          optional: K <= k_max, B <= b_max, B >= c K
+
+Rows of (11) (config.contact_velocity_mode): "body" (default, the paper's S_M J with S_M =
+I: the 6D spatial velocity of each contact body at the centroid of its points), "3d"
+(every point's world velocity) or "normal" (every point's normal velocity).
 
 All quantities are in Drake's generalized-velocity frame (floating base [w_WB; v_WB] in the
 world frame); contact Jacobians, their bias accelerations, the friction generators and the
 contact forces are all in the world frame.  See docs/gain_qp.md.
 
 Two equivalent formulations are implemented (config.formulation):
-  "reduced" (default): qdd is eliminated with the full equation of motion,
+  "full" (default): the paper's decision vector x = (qdd, lambda, k, b), the unactuated and
+      selected rows as equality constraints.
+  "reduced": qdd is eliminated with the full equation of motion,
       qdd = H^-1 (S^T tau + J^T G lambda - C), tau = [0_f; diag(e)K + diag(edot)B; tau_NS],
-      decision vector x = (lambda, k, b, t_NS) with K = k_scale k, B = b_scale b,
-      tau_NS = effort_NS * t_NS.  The unactuated and selected rows of (10)/(15) hold exactly
-      by construction and the NS torque box becomes a simple bound.
-  "full": the paper's decision vector x = (qdd, lambda, k, b) with the equalities as
-      constraints.
+      decision vector x = (lambda, k, b, t_NS), tau_NS = effort_NS * t_NS.  The unactuated
+      and selected rows hold by construction, the NS torque box is a simple bound; the
+      cost and the constraints become dense.
+In both, the gains are scaled decision variables: K = k_scale * k, B = b_scale * b.
 
 The MathematicalProgram is built once per contact configuration and cached; every tick
 only updates coefficients and bounds in place.  solve() never raises: failures are
 reported with success=False and a status string.
 """
-
-from __future__ import annotations
 
 import dataclasses
 import math
@@ -98,6 +101,12 @@ class GainQpConfig:
     # velocity of every contact point (12 rows, rank 6, for 4 points on one foot);
     # "normal" = only the normal component of every contact point.
     contact_velocity_mode: str = "body"
+    # One-sided eq. (11) for compliant contacts: only the velocity *into* the surface must
+    # fall to vbar within Delta T; along the surface and away from it, the next velocity may
+    # stay at its current value when that exceeds vbar (a pad that rebounds, a sole that
+    # rolls). False: the paper's two-sided bound, infeasible when a pad rebounds faster
+    # than the torque limits can pull it back.
+    contact_velocity_one_sided: bool = True
     # Angular counterpart of contact_velocity_bound in "body" mode (rad/s).
     contact_angular_velocity_bound: float = 0.1
     # Delta T of eq. (11), the control period (s).
@@ -122,8 +131,9 @@ class GainQpConfig:
     include_joint_damping: bool = True
     # Warm-start the solver with the previous solution of the same program.
     warm_start: bool = True
-    # Solver: "clarabel", "osqp", "daqp" (drake >= 1.52), "scs", "gurobi", "mosek", "clp",
-    # "snopt", "ipopt", "nlopt" (whichever is available and enabled).
+    # Solver: "auto" (DAQP where available, else Clarabel), "clarabel", "osqp", "daqp" (drake >= 1.52), "scs", "gurobi", "mosek", or the
+    # (slow) NLP solvers "snopt", "ipopt", "nlopt"; whichever is available and enabled.
+    # (Drake's Clp returned wrong optima on this QP: not offered.)
     solver: str = "clarabel"
     # Solver option overrides {name: value}, passed to SolverOptions for the chosen solver
     # (write floats with a decimal point: ints and floats are different option types).
@@ -199,7 +209,6 @@ _SOLVER_CLASSES = {
     "scs": "ScsSolver",
     "gurobi": "GurobiSolver",
     "mosek": "MosekSolver",
-    "clp": "ClpSolver",
     "snopt": "SnoptSolver",
     "ipopt": "IpoptSolver",
     "nlopt": "NloptSolver",
@@ -284,6 +293,25 @@ def _details_info(result):
             st = f"{attr}={getattr(d, attr)}"
             break
     return it, t, st
+
+
+def _contact_rotation(normal_W) -> np.ndarray:
+    """Rows (t1, t2, n): world -> a contact frame whose z is the unit normal."""
+    n = np.asarray(normal_W, dtype=float)
+    n = n / np.linalg.norm(n)
+    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t1 = np.cross(n, a)
+    t1 /= np.linalg.norm(t1)
+    return np.vstack([t1, np.cross(n, t1), n])
+
+
+def resolve_solver_name(name: str) -> str:
+    """ "auto" -> the fastest available solver for this QP (benchmarks/bench_gain_qp.py):
+    DAQP (drake >= 1.52), else Clarabel."""
+    name = name.lower()
+    if name != "auto":
+        return name
+    return "daqp" if "daqp" in available_solvers() else "clarabel"
 
 
 # --------------------------------------------------------------------------------------
@@ -388,10 +416,8 @@ class _Program:
         xl[self.il] = 0.0
         xl[self.ik] = 0.0
         xl[self.ib] = 0.0
-        if cfg.k_max is not None:
-            xu[self.ik] = cfg.k_max / sK
-        if cfg.b_max is not None:
-            xu[self.ib] = cfg.b_max / sB
+        xu[self.ik] = o.k_max_S / sK
+        xu[self.ib] = o.b_max_S / sB
         if o._reduced:
             fin = np.isfinite(o.effort[o.act_NS])
             xl[self.it] = np.where(fin, -1.0, -np.inf)
@@ -426,6 +452,11 @@ class _Program:
         self.Gb = np.zeros((3 * nc, nl))  # block-diagonal generator matrix
         self.Nb = np.zeros((nc, 3 * nc))  # block-diagonal normal rows (normal-only mode)
         self.x_prev = None  # warm start (scaled variables)
+        # rows of eq. (11) along the contact normal (one-sided mode keeps them two-sided
+        # below: no sinking)
+        self.normal_rows = {"3d": np.arange(nc) * 3 + 2, "normal": np.arange(nc),
+                            "body": np.arange(self.nbodies) * 6 + 5}[o._cv_mode]
+        self.R3 = None
         self.Jc = np.empty((3 * nc, nv))
         self.Jdv = np.empty(3 * nc)
         if o._cv_mode == "body":
@@ -443,6 +474,9 @@ class _Program:
         if self.normals is not None and np.array_equal(normals, self.normals):
             return
         self.normals = normals.copy()
+        self.R3 = np.zeros((3 * self.nc, 3 * self.nc))
+        for i in range(self.nc):
+            self.R3[3 * i:3 * i + 3, 3 * i:3 * i + 3] = _contact_rotation(normals[i])
         self.G = np.stack([friction_cone_generators(n_, mu, ng) for n_ in normals])
         for i in range(self.nc):
             self.Gb[3 * i:3 * i + 3, ng * i:ng * (i + 1)] = self.G[i]
@@ -463,7 +497,10 @@ class GainQp:
     """
 
     def __init__(self, plant, config: Optional[GainQpConfig] = None,
-                 selected_joints: Optional[list[str]] = None):
+                 selected_joints: Optional[list[str]] = None,
+                 k_max_S: Optional[np.ndarray] = None, b_max_S: Optional[np.ndarray] = None):
+        """k_max_S, b_max_S: optional per-joint upper bounds on K, B (order of
+        selected_joints), combined with the scalar config.k_max, config.b_max."""
         self.plant = plant
         self.config = cfg = config if config is not None else GainQpConfig()
         if not plant.is_finalized():
@@ -518,6 +555,15 @@ class GainQp:
         self.v_NS = self.act_v[self.act_NS]
         self.v_F = np.array(sorted(set(range(nv)) - set(act_v)), dtype=int)  # unactuated
         self.nF = len(self.v_F)
+        self.k_max_S = np.full(self.nS, np.inf if cfg.k_max is None else cfg.k_max)
+        self.b_max_S = np.full(self.nS, np.inf if cfg.b_max is None else cfg.b_max)
+        for bound, given, name in ((self.k_max_S, k_max_S, "k_max_S"),
+                                   (self.b_max_S, b_max_S, "b_max_S")):
+            if given is not None:
+                given = np.asarray(given, dtype=float).reshape(-1)
+                if given.shape != (self.nS,) or np.any(given < 0):
+                    raise ValueError(f"GainQp: {name} needs {self.nS} values >= 0")
+                np.minimum(bound, given, out=bound)
         self.tau_lo_S, self.tau_hi_S = -self.effort[self.act_S], self.effort[self.act_S]
         self.tau_lo_NS, self.tau_hi_NS = -self.effort[self.act_NS], self.effort[self.act_NS]
         e_ns = self.effort[self.act_NS]
@@ -535,7 +581,7 @@ class GainQp:
             else 2.0 * math.sqrt(cfg.posture_kp)
         self.com_kv = cfg.com_kv if cfg.com_kv is not None else 2.0 * math.sqrt(cfg.com_kp)
         self._world = plant.world_frame()
-        self._solver_name = cfg.solver.lower()
+        self._solver_name = resolve_solver_name(cfg.solver)
         if self._solver_name not in _SOLVER_CLASSES:
             raise ValueError(f"GainQp: unknown solver {cfg.solver!r}; "
                              f"one of {sorted(_SOLVER_CLASSES)}")
@@ -646,30 +692,30 @@ class GainQp:
         # ---------------- inputs
         try:
             contact_points = list(contact_points)
+            nc = len(contact_points)
             q_ref = np.asarray(q_ref, dtype=float).reshape(na)
             v_ref = np.asarray(v_ref, dtype=float).reshape(na)
             q_posture = np.asarray(q_posture, dtype=float).reshape(na)
-            if com_target is not None:
-                com_target = np.asarray(com_target, dtype=float).reshape(3)
-            normals = np.array([np.asarray(c.normal_W, dtype=float).reshape(3)
-                                for c in contact_points]).reshape(-1, 3)
-            p_all = np.array([np.asarray(c.p_BC, dtype=float).reshape(3)
-                              for c in contact_points]).reshape(-1, 3)
+            com = np.zeros(3) if com_target is None else \
+                np.asarray(com_target, dtype=float).reshape(3)
+            pn = np.array([(c.p_BC, c.normal_W) for c in contact_points],
+                          dtype=float).reshape(nc, 2, 3)
         except (ValueError, TypeError, AttributeError) as exc:
             return self._fail(f"bad_input: {exc}", t0)
         q = plant.GetPositions(ctx)
         v = plant.GetVelocities(ctx)
-        if not (np.isfinite(q).all() and np.isfinite(v).all() and np.isfinite(q_ref).all()
-                and np.isfinite(v_ref).all() and np.isfinite(q_posture).all()
-                and np.isfinite(normals).all() and np.isfinite(p_all).all()
-                and (com_target is None or np.isfinite(com_target).all())):
+        if not np.isfinite(np.concatenate((q, v, q_ref, v_ref, q_posture, com,
+                                           pn.ravel()))).all():
             return self._fail("nan_input", t0)
-        if not contact_points:
+        if nc == 0:
             return self._fail("no_contact_points", t0)
-        nn = np.linalg.norm(normals, axis=1)
-        if np.any(nn < 1e-9):
+        p_all = pn[:, 0]
+        normals = pn[:, 1]
+        nn = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+        if nn.min() < 1e-9:
             return self._fail("bad_input: zero contact normal", t0)
         normals = normals / nn[:, None]
+        com_target = None if com_target is None else com
         if not self.solver_available:
             return self._fail(f"solver_unavailable: {cfg.solver}", t0)
         try:
@@ -698,6 +744,14 @@ class GainQp:
             else:
                 Jdv[rows] = plant.CalcBiasTranslationalAcceleration(
                     ctx, kV, frame, P, W, W).T.ravel()
+        if cfg.contact_velocity_one_sided and self._cv_mode != "normal":
+            # express the linear rows in each contact's frame (t1, t2, n): n is the last row
+            if body_mode:
+                for i, (frame, P, rows, centroid) in enumerate(prog.frames_groups):
+                    n = normals[rows[::3] // 3].mean(axis=0)
+                    R = _contact_rotation(n)
+                    prog.Jb[6 * i + 3:6 * i + 6] = R @ prog.Jb[6 * i + 3:6 * i + 6]
+                    prog.Jbdv[6 * i + 3:6 * i + 6] = R @ prog.Jbdv[6 * i + 3:6 * i + 6]
         use_com = com_target is not None and cfg.com_weight > 0
         if use_com:
             Jcom = plant.CalcJacobianCenterOfMassTranslationalVelocity(ctx, kV, W, W)
@@ -717,10 +771,18 @@ class GainQp:
         else:
             Jcv = prog.Nb @ Jc
             bcv = prog.Nb @ Jdv
+        if cfg.contact_velocity_one_sided and self._cv_mode == "3d":
+            Jcv, bcv = prog.R3 @ Jc, prog.R3 @ Jdv  # rows (t1, t2, n) per point
         vcv = Jcv @ v
         vbar, dT = prog.vbar_rows, cfg.control_period
-        cv_lo = (-vbar - vcv) / dT - bcv
-        cv_hi = (vbar - vcv) / dT - bcv
+        if cfg.contact_velocity_one_sided:
+            lo_v = np.minimum(-vbar, vcv)
+            lo_v[prog.normal_rows] = -vbar[prog.normal_rows]  # no sinking into the surface
+            cv_lo = (lo_v - vcv) / dT - bcv
+            cv_hi = (np.maximum(vbar, vcv) - vcv) / dT - bcv
+        else:
+            cv_lo = (-vbar - vcv) / dT - bcv
+            cv_hi = (vbar - vcv) / dT - bcv
         qa = q[self.act_q]
         va = v[self.act_v]
         e = q_ref - qa

@@ -236,14 +236,17 @@ SOLE_SIZE = (0.18, 0.10)  # sole rectangle (x, y) [m] (hrp4_description sole box
 SOLE_Y_OFFSET = {"r_sole": -0.01, "l_sole": 0.01}  # rectangle centre in the sole frame
 SOLE_SPHERE_RADIUS = 0.01
 FRICTION = 0.7
-# Compliance of the robot's contact pads (SAP point contact: f_n = k (phi + tau phidot)).
-# HRP-class feet carry a rubber sole and rubber bushes between sole and ankle; a rigid
-# contact would stop the foot within one 1 ms step and make every impact a one-sample
-# spike. Per contact sphere: 8 sole corners give 2e5 N/m for the robot standing, so a
-# rigid 38 kg robot landing at 4.43 m/s would peak near 300 m/s^2 over ~40 ms.
-# These are our modelling choices, not HRP-4 measurements (docs/model.md).
-PAD_STIFFNESS = 2.5e4  # N/m per collision geometry
-PAD_RELAXATION_TIME = 0.01  # s, SAP dissipation time scale
+# Compliance of the robot's contact pads (rubber soles and covers), per collision geometry.
+# A rigid contact stops the foot within one 1 ms step, so the waist's acceleration at the
+# first sample depends on the step more than on anything else. With 3e5 N/m per sphere the
+# 8 sole corners give 2.4e6 N/m (0.16 mm of compression standing), the foot stops within a
+# few milliseconds, and the leg joints, i.e. the gains, decide how the body decelerates.
+# Hunt-Crossley dissipation (approximations "lagged"/"similar", the default) has no force
+# jump at first contact, unlike SAP's linear relaxation-time model (approximation "sap").
+# Our modelling choices, not HRP-4 measurements (docs/model.md).
+PAD_STIFFNESS = 3.0e5  # N/m per collision geometry
+PAD_RELAXATION_TIME = 0.01  # s, dissipation time scale (approximation "sap")
+PAD_HUNT_CROSSLEY = 0.4  # s/m, Hunt-Crossley dissipation (approximations "lagged", "similar")
 
 # Shapes: ("sphere", (r,)), ("box", (x, y, z)), ("cylinder", (r, length)),
 # ("capsule", (r, length)); cylinders and capsules are along the local z axis.
@@ -484,6 +487,7 @@ def urdf_text(*, name_map: Mapping[str, str] | None = None, visuals: bool = True
             f'        <drake:mu_static value="{_num(FRICTION)}"/>\n'
             f'        <drake:point_contact_stiffness value="{_num(PAD_STIFFNESS)}"/>\n'
             f'        <drake:relaxation_time value="{_num(PAD_RELAXATION_TIME)}"/>\n'
+            f'        <drake:hunt_crossley_dissipation value="{_num(PAD_HUNT_CROSSLEY)}"/>\n'
             f"      </drake:proximity_properties>\n"
             f"    </collision>")
 

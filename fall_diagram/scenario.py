@@ -32,12 +32,14 @@ class ScenarioError(ValueError):
 
 
 def _default_plant_config() -> MultibodyPlantConfig:
-    # Discrete SAP with point contact at 1 ms: robust and fast for rigid falls; the stiff
-    # explicit PD is stable at this step thanks to the drives' reflected inertia.
+    # Discrete plant at 1 ms, point contact, Drake's SAP solver with its "lagged" convex
+    # approximation: Hunt-Crossley dissipation, so an impact force grows from zero instead of
+    # jumping (docs/method.md). The stiff explicit PD is stable at this step thanks to the
+    # drives' reflected inertia.
     return MultibodyPlantConfig(
         time_step=0.001,
         contact_model="point",
-        discrete_contact_approximation="sap",
+        discrete_contact_approximation="lagged",
         penetration_allowance=0.001,
         stiction_tolerance=0.0001,
     )
@@ -126,8 +128,15 @@ class ControllerConfig:
     stiff: GainTable = dc.field(default_factory=GainTable)
     oneshot: OneshotConfig = dc.field(default_factory=OneshotConfig)
     zero: ZeroConfig = dc.field(default_factory=ZeroConfig)
-    # The adaptive-gains QP (paper section V).
-    adaptive: GainQpConfig = dc.field(default_factory=GainQpConfig)
+    # The adaptive-gains QP (paper section V); its control_period is this control_period.
+    # solver "auto": DAQP where Drake has it (>= 1.52), else Clarabel (docs/performance.md).
+    adaptive: GainQpConfig = dc.field(default_factory=lambda: GainQpConfig(solver="auto"))
+    # Adaptive gains never exceed this fraction of each joint's stiff Kp (the paper relaxes
+    # the default high gains; above them the held gain over-reacts between ticks).
+    adaptive_k_max_stiff_ratio: float = 1.0
+    # ... and B stays below this fraction of the explicit PD's stability limit at the plant
+    # step, 2 I_drive / time_step (I_drive: the joint's reflected drive inertia).
+    adaptive_b_max_stability_ratio: float = 0.5
 
 
 @dc.dataclass
@@ -201,6 +210,9 @@ def load_scenario(
     )
     raw = raw_root.get(scenario_name) or {}
     problem = check_against_schema(raw, Scenario, "")
+    if not problem and "control_period" in ((raw.get("controller") or {}).get("adaptive") or {}):
+        problem = ("field 'controller.adaptive.control_period': set "
+                   "'controller.control_period' instead (the QP runs at the control period)")
     if problem:
         raise ScenarioError(f"{where}: scenario '{scenario_name}': {problem}")
     try:
@@ -325,6 +337,10 @@ def validate_scenario(s: Scenario, where: str) -> None:
         f"must be a whole multiple of plant.time_step ({dt})",
     )
     _check(c.impact_force_threshold > 0, where, "controller.impact_force_threshold", "must be > 0")
+    _check(c.adaptive_k_max_stiff_ratio > 0, where, "controller.adaptive_k_max_stiff_ratio",
+           "must be > 0")
+    _check(0 < c.adaptive_b_max_stability_ratio <= 1, where,
+           "controller.adaptive_b_max_stability_ratio", "must be in (0, 1]")
     for name, scope in (("oneshot", c.oneshot.scope), ("zero", c.zero.scope)):
         _check(scope in ("all", "chains"), where, f"controller.{name}.scope", "'all' or 'chains'")
     _check(

@@ -20,7 +20,7 @@ drop_1m:
   plant:
     time_step: 0.001
     contact_model: point
-    discrete_contact_approximation: sap
+    discrete_contact_approximation: lagged   # Drake SAP solver, Hunt-Crossley dissipation
   controller:
     method: stiff
     control_period: 0.005

@@ -118,6 +118,9 @@ def test_standing_imu_reads_gravity():
     s.initial.drop_height = 0.0
     r = run(s, "stiff", record=False)
     a = r.logs["imu"][r.logs["t"] > 0.7]
-    np.testing.assert_allclose(a.mean(axis=0), [0, 0, G], atol=0.05)
+    # at rest: |a| = g, nearly along the waist's z (the robot may lean a little)
+    assert np.linalg.norm(a.mean(axis=0)) == pytest.approx(G, abs=0.05)
+    assert a.mean(axis=0)[2] == pytest.approx(G, abs=0.05)
+    assert np.std(a, axis=0).max() < 0.3  # a slow sway on the pads, no drift
     f = r.logs["contact_forces"][-1]
     assert f[0] + f[1] == pytest.approx(r.fall.robot.mass * G, rel=0.02)

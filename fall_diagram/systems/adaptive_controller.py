@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses as dc
 
 import numpy as np
+from pydrake.multibody.tree import JointActuatorIndex
 
 from fall_diagram.gain_qp import ContactPoint, GainQp
 from fall_diagram.robot import Robot
@@ -13,7 +14,7 @@ from fall_diagram.systems.gain_controllers import GainController
 # Layout of the qp_status output (one row per logged sample).
 STATUS_FIELDS = (
     "active",  # 1 once a chain is compliant (the QP runs), else 0
-    "success",  # 1 if the last tick's QP solved, 0 if it failed (gains held), -1 inactive
+    "success",  # last tick: 1 solved, 0 failed (gains held), -1 not run (no contact: held)
     "failures",  # failures counted since the start
     "ticks",  # QP ticks run since the start
     "solve_ms",  # last tick: solver time
@@ -63,6 +64,14 @@ class AdaptiveGainController(GainController):
             controller_config.adaptive, control_period=controller_config.control_period
         )
         self._threshold = controller_config.impact_force_threshold
+        plant = robot.plant
+        drive_inertia = np.array([
+            plant.get_joint_actuator(JointActuatorIndex(int(a))).default_reflected_inertia()
+            for a in robot.actuator_index
+        ])
+        self.k_max = controller_config.adaptive_k_max_stiff_ratio * self.kp_stiff
+        self.b_max = (controller_config.adaptive_b_max_stability_ratio * 2.0 * drive_inertia
+                      / scenario.plant.time_step)
         self.contact_forces_port = self.DeclareVectorInputPort(
             "contact_forces", len(robot.impact_bodies) + 1
         )
@@ -96,7 +105,9 @@ class AdaptiveGainController(GainController):
         qp = self._qps.get(selected)
         if qp is None:
             joints = [self.robot.model_name(self.robot.motors[i]) for i in selected]
-            qp = GainQp(self.robot.plant, self._qp_config, selected_joints=joints)
+            sel = np.array(selected, dtype=int)
+            qp = GainQp(self.robot.plant, self._qp_config, selected_joints=joints,
+                        k_max_S=self.k_max[sel], b_max_S=self.b_max[sel])
             self._qps[selected] = qp
         return qp
 
@@ -122,7 +133,7 @@ class AdaptiveGainController(GainController):
         if self._inject_failure_after is not None and context.get_time() >= self._inject_failure_after:
             x_qp[:] = np.nan
         robot.plant.SetPositionsAndVelocities(self._plant_context, np.nan_to_num(x_qp))
-        if not np.all(np.isfinite(x_qp)):
+        if not points or not np.all(np.isfinite(x_qp)):
             solution = None
         else:
             solution = self._qp_for(selected).solve(
@@ -134,16 +145,17 @@ class AdaptiveGainController(GainController):
         last_kd = context.get_discrete_state(self._last_kd_index).get_value().copy()
         sel = np.array(selected, dtype=int)
         ok = solution is not None and solution.success
+        airborne = not points  # bounced off: no contact for the QP; hold, not a failure
         if ok:
             last_kp[sel] = solution.K_S
             last_kd[sel] = solution.B_S
-        else:
+        elif not airborne:
             status[STATUS["failures"]] += 1
         # selected motors: this tick's gains, else the last feasible ones, else stiff
         have = sel[np.isfinite(last_kp[sel])]
         kp[have], kd[have] = last_kp[have], last_kd[have]
         status[STATUS["active"]] = 1
-        status[STATUS["success"]] = 1 if ok else 0
+        status[STATUS["success"]] = 1 if ok else (-1 if airborne else 0)
         status[STATUS["ticks"]] += 1
         if solution is not None:
             status[STATUS["solve_ms"]] = solution.solve_time * 1e3

@@ -36,8 +36,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -104,8 +105,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -203,8 +205,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -278,8 +281,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -317,8 +321,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -370,8 +375,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -427,8 +433,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -480,8 +487,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -537,8 +545,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -554,8 +563,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
     <collision name="r_sole_toe_right">
@@ -564,8 +574,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
     <collision name="r_sole_heel_left">
@@ -574,8 +585,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
     <collision name="r_sole_heel_right">
@@ -584,8 +596,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -601,8 +614,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
     <collision name="l_sole_toe_right">
@@ -611,8 +625,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
     <collision name="l_sole_heel_left">
@@ -621,8 +636,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
     <collision name="l_sole_heel_right">
@@ -631,8 +647,9 @@
       <drake:proximity_properties>
         <drake:mu_dynamic value="0.7"/>
         <drake:mu_static value="0.7"/>
-        <drake:point_contact_stiffness value="25000"/>
+        <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
+        <drake:hunt_crossley_dissipation value="0.4"/>
       </drake:proximity_properties>
     </collision>
   </link>

@@ -1,0 +1,609 @@
+"""Tests of fall_diagram.gain_qp (the post-impact adaptive-gains QP), no Simulator.
+
+Every test runs on a small floating-base biped written inline below; the HRP-4 variants
+run when the project's model (models/hrp4/hrp4.urdf + models/package.xml) exists.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex
+from pydrake.solvers import MathematicalProgram, Solve
+
+from fall_diagram.gain_qp import (
+    ContactPoint,
+    GainQp,
+    GainQpConfig,
+    available_solvers,
+    friction_cone_generators,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+HRP4_URDF = REPO / "models" / "hrp4" / "hrp4.urdf"
+HRP4_PACKAGE = REPO / "models" / "package.xml"
+HRP4_URL = "package://fall_diagram_models/hrp4/hrp4.urdf"
+HRP4_LEGS = [f"{s}_{j}" for s in "RL"
+             for j in ("HIP_Y", "HIP_R", "HIP_P", "KNEE_P", "ANKLE_P", "ANKLE_R")]
+
+# --------------------------------------------------------------------------------------
+# The small test model: box torso on a floating base, two 3-joint (pitch) legs with box
+# feet, one arm joint (actuated, not selected, damped); actuator order != velocity order.
+# --------------------------------------------------------------------------------------
+
+LEG_JOINTS = ["r_hip", "r_knee", "r_ankle", "l_hip", "l_knee", "l_ankle"]
+FOOT_X = (-0.07, 0.13)  # sole corners in the foot frame (the sole is at z = -0.05)
+FOOT_Y = (-0.05, 0.05)
+
+
+def _leg(side: str, y: float, effort: float) -> str:
+    return f"""
+  <link name="{side}_thigh"><inertial><origin xyz="0 0 -0.175"/><mass value="3"/>
+    <inertia ixx="0.03" iyy="0.03" izz="0.005" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="{side}_shin"><inertial><origin xyz="0 0 -0.175"/><mass value="2"/>
+    <inertia ixx="0.02" iyy="0.02" izz="0.003" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="{side}_foot"><inertial><origin xyz="0.03 0 -0.025"/><mass value="1"/>
+    <inertia ixx="0.001" iyy="0.004" izz="0.004" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="{side}_hip" type="revolute"><parent link="torso"/><child link="{side}_thigh"/>
+    <origin xyz="0 {y} -0.2"/><axis xyz="0 1 0"/>
+    <limit effort="{effort}" lower="-2" upper="1" velocity="10"/></joint>
+  <joint name="{side}_knee" type="revolute"><parent link="{side}_thigh"/>
+    <child link="{side}_shin"/><origin xyz="0 0 -0.35"/><axis xyz="0 1 0"/>
+    <limit effort="{effort}" lower="0" upper="2.5" velocity="10"/></joint>
+  <joint name="{side}_ankle" type="revolute"><parent link="{side}_shin"/>
+    <child link="{side}_foot"/><origin xyz="0 0 -0.35"/><axis xyz="0 1 0"/>
+    <limit effort="{effort}" lower="-1" upper="1" velocity="10"/></joint>"""
+
+
+def _transmission(joint: str, rotor_inertia: float) -> str:
+    return f"""
+  <transmission type="SimpleTransmission" name="{joint}_tr">
+    <actuator name="{joint}"><drake:rotor_inertia value="{rotor_inertia}"/></actuator>
+    <joint name="{joint}"/><mechanicalReduction>1</mechanicalReduction></transmission>"""
+
+
+def test_model_urdf(leg_effort: float = 200.0) -> str:
+    """URDF text of the small biped (13 velocities, 7 actuators)."""
+    s = f"""<?xml version="1.0"?>
+<robot name="biped" xmlns:drake="http://drake.mit.edu">
+  <link name="torso"><inertial><origin xyz="0 0 0"/><mass value="10"/>
+    <inertia ixx="0.2" iyy="0.2" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="arm"><inertial><origin xyz="0 0 -0.2"/><mass value="1.5"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="arm" type="revolute"><parent link="torso"/><child link="arm"/>
+    <origin xyz="0 0.2 0.15"/><axis xyz="0 1 0"/>
+    <limit effort="50" lower="-3" upper="3" velocity="10"/><dynamics damping="0.5"/></joint>
+  {_leg("r", -0.1, leg_effort)}{_leg("l", 0.1, leg_effort)}"""
+    for j in LEG_JOINTS:
+        s += _transmission(j, 0.05)
+    s += _transmission("arm", 0.0)
+    return s + "\n</robot>\n"
+
+
+test_model_urdf.__test__ = False  # not a test, a helper
+
+
+def make_test_plant(leg_effort: float = 200.0) -> MultibodyPlant:
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModelsFromString(test_model_urdf(leg_effort), "urdf")
+    plant.Finalize()
+    return plant
+
+
+@dataclasses.dataclass
+class Case:
+    """A hand-built contact state: plant, context and the inputs of GainQp.solve()."""
+
+    plant: MultibodyPlant
+    ctx: object
+    points: list
+    selected: list
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+    q_posture: np.ndarray
+
+
+def actuated_qv(plant, ctx):
+    acts = [plant.get_joint_actuator(JointActuatorIndex(i)).joint()
+            for i in range(plant.num_actuators())]
+    q, v = plant.GetPositions(ctx), plant.GetVelocities(ctx)
+    return (np.array([q[j.position_start()] for j in acts]),
+            np.array([v[j.velocity_start()] for j in acts]))
+
+
+def stacked_point_jacobian(plant, ctx, points):
+    W = plant.world_frame()
+    rows = []
+    for c in points:
+        frame = (plant.GetBodyByName(c.body_name).body_frame() if plant.HasBodyNamed(
+            c.body_name) else plant.GetFrameByName(c.body_name))
+        rows.append(plant.CalcJacobianTranslationalVelocity(
+            ctx, JacobianWrtVariable.kV, frame, np.asarray(c.p_BC, float), W, W))
+    return np.vstack(rows)
+
+
+def _set_velocity_feet_fixed(plant, ctx, points, v_des, residual=0.0, seed=0):
+    """v = v_des projected on the null space of the contact points (feet at rest), plus a
+    small random residual contact velocity."""
+    J = stacked_point_jacobian(plant, ctx, points)
+    v = v_des - np.linalg.pinv(J) @ (J @ v_des)
+    if residual:
+        v += residual * np.random.default_rng(seed).normal(size=v.shape)
+    plant.SetVelocities(ctx, v)
+
+
+def biped_case(plant=None, moving=True, seed=0, knee=0.6) -> Case:
+    plant = plant or make_test_plant()
+    ctx = plant.CreateDefaultContext()
+    th = knee / 2
+    for s in "rl":
+        plant.GetJointByName(f"{s}_hip").set_angle(ctx, -th)
+        plant.GetJointByName(f"{s}_knee").set_angle(ctx, knee)
+        plant.GetJointByName(f"{s}_ankle").set_angle(ctx, -th)
+    plant.GetJointByName("arm").set_angle(ctx, 0.3)
+    z = 0.2 + 2 * 0.35 * math.cos(th) + 0.05  # soles at z = 0
+    plant.SetFreeBodyPose(ctx, plant.GetBodyByName("torso"), RigidTransform([0, 0, z]))
+    points = [ContactPoint(f"{s}_foot", [x, y, -0.05]) for s in "rl" for x in FOOT_X
+              for y in FOOT_Y]
+    if moving:
+        rng = np.random.default_rng(seed)
+        v_des = rng.normal(scale=0.8, size=plant.num_velocities())
+        v_des[:6] = [0.0, 0.1, 0.0, 0.1, 0.0, -1.2]  # [w_WB; v_WB]: falling torso
+        _set_velocity_feet_fixed(plant, ctx, points, v_des, residual=0.002, seed=seed)
+    qa, va = actuated_qv(plant, ctx)
+    q_ref = qa - 0.02 * va  # the configuration "just before" (the joints are flexing)
+    return Case(plant, ctx, points, list(LEG_JOINTS), q_ref, np.zeros_like(qa), q_ref.copy())
+
+
+def hrp4_plant():
+    if not (HRP4_URDF.exists() and HRP4_PACKAGE.exists()):
+        pytest.skip("the project's HRP-4 model (models/hrp4/hrp4.urdf) is not there yet")
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(HRP4_PACKAGE))
+    parser.AddModels(url=HRP4_URL)
+    plant.Finalize()
+    return plant
+
+
+def hrp4_case(plant, moving=True, seed=0) -> Case:
+    """Both soles flat on z = 0 (8 corner points of the 0.18 x 0.1 m soles), knees bent."""
+    ctx = plant.CreateDefaultContext()
+    for s in "RL":
+        plant.GetJointByName(f"{s}_HIP_P").set_angle(ctx, -0.45)
+        plant.GetJointByName(f"{s}_KNEE_P").set_angle(ctx, 0.9)
+        plant.GetJointByName(f"{s}_ANKLE_P").set_angle(ctx, -0.45)
+        plant.GetJointByName(f"{s}_ELBOW_P").set_angle(ctx, -0.5)
+    plant.GetJointByName("R_SHOULDER_R").set_angle(ctx, -0.2)
+    plant.GetJointByName("L_SHOULDER_R").set_angle(ctx, 0.2)
+    body = plant.GetBodyByName("body")
+    plant.SetFreeBodyPose(ctx, body, RigidTransform())
+    W = plant.world_frame()
+    X_WS = plant.CalcRelativeTransform(ctx, W, plant.GetFrameByName("r_sole"))
+    plant.SetFreeBodyPose(ctx, body, RigidTransform([0, 0, -X_WS.translation()[2]]))
+    points = [ContactPoint(f, [x, y, 0.0]) for f in ("r_sole", "l_sole")
+              for x in (-0.09, 0.09) for y in (-0.05, 0.05)]
+    if moving:
+        rng = np.random.default_rng(seed)
+        v_des = rng.normal(scale=0.5, size=plant.num_velocities())
+        v_des[:6] = [0.0, 0.05, 0.0, 0.05, 0.0, -1.5]
+        _set_velocity_feet_fixed(plant, ctx, points, v_des, residual=0.002, seed=seed)
+    qa, va = actuated_qv(plant, ctx)
+    q_ref = qa - 0.02 * va
+    return Case(plant, ctx, points, list(HRP4_LEGS), q_ref, np.zeros_like(qa), q_ref.copy())
+
+
+# --------------------------------------------------------------------------------------
+# Independent checks (recomputed from the plant, not from GainQp's internals)
+# --------------------------------------------------------------------------------------
+
+
+def dynamics(plant, ctx):
+    H = plant.CalcMassMatrix(ctx)
+    C = plant.CalcBiasTerm(ctx) - plant.CalcGravityGeneralizedForces(ctx)
+    v = plant.GetVelocities(ctx)
+    for name in ("arm",):  # the test model's damped joint
+        if plant.HasJointNamed(name):
+            j = plant.GetJointByName(name)
+            C[j.velocity_start()] += j.GetDampingVector(ctx)[0] * v[j.velocity_start()]
+    return H, C
+
+
+def check_solution(case: Case, qp: GainQp, sol, rtol=1e-6):
+    plant, ctx = case.plant, case.ctx
+    assert sol.success, sol.status
+    H, C = dynamics(plant, ctx)
+    J = stacked_point_jacobian(plant, ctx, case.points)
+    f = sol.contact_forces_W.reshape(-1)
+    # contact forces are G lambda with the generators of each point
+    cfg = qp.config
+    G = [friction_cone_generators(c.normal_W, cfg.friction_coefficient,
+                                  cfg.num_generators) for c in case.points]
+    lam = sol.lambda_.reshape(len(case.points), cfg.num_generators)
+    f2 = np.concatenate([G[i] @ lam[i] for i in range(len(case.points))])
+    np.testing.assert_allclose(f, f2, atol=1e-9 * (1 + np.abs(f).max()))
+    gen = H @ sol.qdd + C - J.T @ f  # = S^T tau
+    # row-wise scale of the terms of the equation of motion
+    scale = 1.0 + np.abs(H @ sol.qdd) + np.abs(C) + np.abs(J.T @ f)
+    acts = [plant.get_joint_actuator(JointActuatorIndex(i)) for i in range(plant.num_actuators())]
+    act_v = np.array([a.joint().velocity_start() for a in acts])
+    effort = np.array([a.effort_limit() for a in acts])
+    floating = np.setdiff1d(np.arange(plant.num_velocities()), act_v)
+    # unactuated (floating-base) rows: zero generalized force
+    assert np.all(np.abs(gen[floating]) <= rtol * scale[floating]), gen[floating]
+    # selected rows (15): H_S qdd + C_S - (J^T G)_S lambda = diag(e) K + diag(edot) B
+    names = [a.joint().name() for a in acts]
+    iS = np.array([names.index(n) for n in case.selected])
+    qa, va = actuated_qv(plant, ctx)
+    e = case.q_ref - qa
+    ed = case.v_ref - va
+    tau_S = e[iS] * sol.K_S + ed[iS] * sol.B_S
+    np.testing.assert_allclose(sol.tau_S, tau_S, rtol=1e-12, atol=1e-9)
+    res_S = gen[act_v[iS]] - tau_S
+    assert np.all(np.abs(res_S) <= rtol * scale[act_v[iS]]), res_S
+    # predicted torques = the equation of motion on every actuated row
+    assert np.all(np.abs(gen[act_v] - sol.tau) <= 1e-6 * scale[act_v])
+    # torque limits (12), (15), and the bounds (13)
+    tol = 1e-6 * (1 + effort)
+    assert np.all(np.abs(sol.tau) <= effort + tol), (sol.tau, effort)
+    assert np.all(sol.K_S >= -1e-6 * (1 + np.abs(sol.K_S).max()))
+    assert np.all(sol.B_S >= -1e-6 * (1 + np.abs(sol.B_S).max()))
+    assert np.all(sol.lambda_ >= -1e-6 * (1 + np.abs(sol.lambda_).max()))
+    return H, C, J, f
+
+
+def check_contact_velocity(case, qp, sol):
+    """Eq. (11) in the configured mode."""
+    plant, ctx, cfg = case.plant, case.ctx, qp.config
+    W = plant.world_frame()
+    v = plant.GetVelocities(ctx)
+    dT = cfg.control_period
+    tol = 1e-6 + 1e-7 * np.abs(sol.qdd).max() * dT
+    if cfg.contact_velocity_mode == "body":
+        bodies = list(dict.fromkeys(c.body_name for c in case.points))
+        for b in bodies:
+            frame = plant.GetBodyByName(b).body_frame() if plant.HasBodyNamed(b) \
+                else plant.GetFrameByName(b)
+            P = np.mean([c.p_BC for c in case.points if c.body_name == b], axis=0)
+            Jb = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame, P, W, W)
+            ab = plant.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, frame, P, W,
+                                                   W).get_coeffs()
+            v_next = Jb @ v + dT * (Jb @ sol.qdd + ab)
+            assert np.all(np.abs(v_next[:3]) <= cfg.contact_angular_velocity_bound + tol)
+            assert np.all(np.abs(v_next[3:]) <= cfg.contact_velocity_bound + tol)
+    else:
+        for c in case.points:
+            frame = plant.GetBodyByName(c.body_name).body_frame()
+            p = np.asarray(c.p_BC, float)
+            Jp = plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, frame,
+                                                         p, W, W)
+            a = plant.CalcBiasTranslationalAcceleration(ctx, JacobianWrtVariable.kV, frame,
+                                                        p, W, W).ravel()
+            v_next = Jp @ v + dT * (Jp @ sol.qdd + a)
+            if cfg.contact_velocity_mode == "normal":
+                v_next = np.array([np.dot(c.normal_W, v_next)])
+            assert np.all(np.abs(v_next) <= cfg.contact_velocity_bound + tol), v_next
+
+
+def static_stance_inputs(case: Case, K_nominal: float):
+    """q_ref = q + tau_static / K_nominal, tau_static from a static inverse dynamics
+    (min ||lambda||^2 subject to the floating-base rows at v = 0)."""
+    plant, ctx = case.plant, case.ctx
+    H, C = dynamics(plant, ctx)
+    J = stacked_point_jacobian(plant, ctx, case.points)
+    G = friction_cone_generators([0, 0, 1], 0.7, 4)
+    JtG = np.hstack([J[3 * i:3 * i + 3].T @ G for i in range(len(case.points))])
+    acts = [plant.get_joint_actuator(JointActuatorIndex(i)) for i in range(plant.num_actuators())]
+    act_v = np.array([a.joint().velocity_start() for a in acts])
+    floating = np.setdiff1d(np.arange(plant.num_velocities()), act_v)
+    prog = MathematicalProgram()
+    lam = prog.NewContinuousVariables(JtG.shape[1])
+    prog.AddLinearEqualityConstraint(JtG[floating], C[floating], lam)
+    prog.AddBoundingBoxConstraint(0, np.inf, lam)
+    prog.AddQuadraticCost(np.eye(len(lam)), np.zeros(len(lam)), lam)
+    res = Solve(prog)
+    assert res.is_success()
+    tau_static = (C - JtG @ res.GetSolution(lam))[act_v]
+    qa, _ = actuated_qv(plant, ctx)
+    q_ref = qa + tau_static / K_nominal
+    return q_ref, tau_static
+
+
+SOLVER_FORMULATIONS = [("clarabel", "full"), ("clarabel", "reduced"), ("daqp", "full"),
+                       ("daqp", "reduced"), ("osqp", "reduced")]
+
+
+def _require(solver):
+    if solver not in available_solvers():
+        pytest.skip(f"solver {solver} not available in this drake")
+
+
+# --------------------------------------------------------------------------------------
+# Tests
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("solver,formulation", SOLVER_FORMULATIONS)
+def test_moving_contact_state_satisfies_equations(solver, formulation):
+    _require(solver)
+    case = biped_case()
+    qp = GainQp(case.plant, GainQpConfig(solver=solver, formulation=formulation),
+                case.selected)
+    sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+    check_solution(case, qp, sol)
+    check_contact_velocity(case, qp, sol)
+    assert sol.K_S.shape == (6,) and sol.B_S.shape == (6,) and sol.tau.shape == (7,)
+    assert sol.contact_forces_W.shape == (8, 3)
+    assert np.isfinite(sol.cost)
+    assert 0 < sol.solve_time <= sol.total_time and 0 < sol.update_time <= sol.total_time
+    # the legs are flexing under a falling torso: the QP needs damping somewhere
+    assert sol.B_S.max() > 1.0
+
+
+def test_solvers_and_formulations_agree():
+    case = biped_case(seed=3)
+    ref = None
+    for solver, formulation in SOLVER_FORMULATIONS:
+        if solver not in available_solvers():
+            continue
+        qp = GainQp(case.plant, GainQpConfig(solver=solver, formulation=formulation),
+                    case.selected)
+        sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+        assert sol.success, (solver, formulation, sol.status)
+        if ref is None:
+            ref = sol
+            continue
+        # same optimal cost (the minimiser need not be unique: the two feet on the ground
+        # close a kinematic loop, torque can move between parallel joints at ~no cost)
+        assert abs(sol.cost - ref.cost) <= 1e-4 * (1 + abs(ref.cost)), (solver, formulation)
+
+
+@pytest.mark.parametrize("mode", ["body", "3d", "normal"])
+def test_contact_velocity_modes(mode):
+    case = biped_case(seed=1)
+    qp = GainQp(case.plant, GainQpConfig(contact_velocity_mode=mode), case.selected)
+    sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+    check_solution(case, qp, sol)
+    check_contact_velocity(case, qp, sol)
+
+
+@pytest.mark.parametrize("formulation", ["full", "reduced"])
+def test_static_stance_forces_sum_to_weight(formulation):
+    case = biped_case(moving=False)
+    K_nom = 300.0
+    q_ref, tau_static = static_stance_inputs(case, K_nom)
+    qa, _ = actuated_qv(case.plant, case.ctx)
+    com = case.plant.CalcCenterOfMassPositionInWorld(case.ctx)
+    cfg = GainQpConfig(formulation=formulation, gain_weight=1e-9, lambda_weight=1e-9)
+    qp = GainQp(case.plant, cfg, case.selected)
+    case.q_ref = q_ref
+    sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa, com_target=com)
+    check_solution(case, qp, sol)
+    mg = case.plant.CalcTotalMass(case.ctx) * 9.81
+    assert abs(sol.contact_forces_W[:, 2].sum() - mg) <= 1e-3 * mg
+    np.testing.assert_allclose(sol.contact_forces_W[:, :2].sum(axis=0), 0, atol=1e-3 * mg)
+    # the posture task holds the joints (the floating base can still pitch a little
+    # within the contact-velocity bounds of eq. (11): nothing in the cost sees it)
+    qdd_joints = sol.qdd[qp.act_v]
+    assert np.abs(qdd_joints).max() < 1e-2
+    # the gravity torques of the legs come from K (v = 0: B has no effect and goes to 0);
+    # they need not equal tau_static: with both feet down, internal forces of the closed
+    # loop redistribute them
+    assert np.abs(sol.tau_S).max() > 0.5 * np.abs(tau_static[:6]).max()
+    assert sol.K_S.max() > 50
+    assert sol.B_S.max() < 1.0  # only the (tiny) regularisation sees B here
+
+
+def test_overdamping_and_gain_upper_bounds():
+    case = biped_case(moving=False)
+    q_ref, tau_static = static_stance_inputs(case, 300.0)
+    qa, _ = actuated_qv(case.plant, case.ctx)
+    case.q_ref = q_ref
+    # Without bounds the stance needs K around 300: k_max = 200 must be active.
+    cfg = GainQpConfig(overdamping_ratio=0.1, k_max=200.0, b_max=1000.0,
+                       gain_weight=1e-9)
+    qp = GainQp(case.plant, cfg, case.selected)
+    sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa)
+    check_solution(case, qp, sol)
+    assert np.all(sol.K_S <= 200.0 + 1e-6)
+    assert sol.K_S.max() > 199.0  # the bound is active
+    assert np.all(sol.B_S >= 0.1 * sol.K_S - 1e-6)
+    assert sol.B_S.max() >= 0.1 * 199.0 - 1e-6
+    # moving state: B >= c K too
+    mc = biped_case(seed=2)
+    cfg = GainQpConfig(overdamping_ratio=0.5, k_max=2000.0, b_max=2000.0)
+    qp = GainQp(mc.plant, cfg, mc.selected)
+    sol = qp.solve(mc.ctx, mc.points, mc.q_ref, mc.v_ref, mc.q_posture)
+    check_solution(mc, qp, sol)
+    assert np.all(sol.B_S >= 0.5 * sol.K_S - 1e-6)
+    assert np.all(sol.K_S <= 2000 + 1e-6) and np.all(sol.B_S <= 2000 + 1e-6)
+
+
+@pytest.mark.parametrize("formulation", ["full", "reduced"])
+def test_program_cached_and_updated_in_place(formulation):
+    case = biped_case(seed=4)
+    cfg = GainQpConfig(formulation=formulation)
+    qp = GainQp(case.plant, cfg, case.selected)
+    s1 = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+    assert s1.success and s1.program_built and qp.num_builds == 1
+    prog1 = qp.last_program.prog
+    # a different state, same contact configuration: no rebuild, same program object
+    other = biped_case(case.plant, seed=5)
+    s2 = qp.solve(other.ctx, other.points, other.q_ref, other.v_ref, other.q_posture)
+    assert s2.success and not s2.program_built and qp.num_builds == 1
+    assert qp.last_program.prog is prog1 and s2.program_id == s1.program_id
+    # ...and the in-place update gives what a freshly built program gives
+    fresh = GainQp(other.plant, cfg, other.selected).solve(
+        other.ctx, other.points, other.q_ref, other.v_ref, other.q_posture)
+    np.testing.assert_allclose(s2.qdd, fresh.qdd, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(s2.tau_S, fresh.tau_S, rtol=1e-5, atol=1e-5)
+    assert not np.allclose(s1.tau_S, s2.tau_S)  # the update really changed the problem
+    # a new contact configuration (only the right foot): rebuilt
+    right = [c for c in case.points if c.body_name == "r_foot"]
+    s3 = qp.solve(case.ctx, right, case.q_ref, case.v_ref, case.q_posture)
+    assert s3.program_built and qp.num_builds == 2 and s3.program_id != s1.program_id
+    assert qp.last_program.prog is not prog1
+    # back to the first configuration: taken from the cache
+    s4 = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+    assert not s4.program_built and qp.num_builds == 2 and qp.last_program.prog is prog1
+    # a changed normal is a coefficient update, not a new program
+    tilted = [dataclasses.replace(c, normal_W=[0.1, 0.0, 1.0]) for c in case.points]
+    s5 = qp.solve(case.ctx, tilted, case.q_ref, case.v_ref, case.q_posture)
+    assert not s5.program_built and qp.num_builds == 2
+    assert not np.allclose(s5.contact_forces_W, s4.contact_forces_W)
+
+
+def test_nan_inputs_fail_without_exception():
+    case = biped_case()
+    qp = GainQp(case.plant, GainQpConfig(), case.selected)
+    bad = case.q_ref.copy()
+    bad[2] = np.nan
+    sol = qp.solve(case.ctx, case.points, bad, case.v_ref, case.q_posture)
+    assert not sol.success and sol.status == "nan_input" and sol.K_S is None
+    sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture,
+                   com_target=[0, np.inf, 0])
+    assert not sol.success and sol.status == "nan_input"
+    pts = list(case.points)
+    pts[0] = ContactPoint(pts[0].body_name, [np.nan, 0, 0])
+    assert qp.solve(case.ctx, pts, case.q_ref, case.v_ref, case.q_posture).status == \
+        "nan_input"
+    # wrong sizes / unknown bodies: failure, no exception
+    assert not qp.solve(case.ctx, case.points, case.q_ref[:3], case.v_ref,
+                        case.q_posture).success
+    assert qp.solve(case.ctx, [ContactPoint("no_such_body")], case.q_ref, case.v_ref,
+                    case.q_posture).status.startswith("bad_input")
+    # NaN in the plant state (Drake's SetVelocities refuses NaN: write the state directly)
+    case.ctx.get_mutable_continuous_state_vector().SetAtIndex(
+        case.plant.num_positions() + 3, np.nan)
+    sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+    assert not sol.success and sol.status == "nan_input"
+    # still works afterwards
+    ok = biped_case(case.plant)
+    assert qp.solve(ok.ctx, ok.points, ok.q_ref, ok.v_ref, ok.q_posture).success
+
+
+@pytest.mark.parametrize("solver", ["clarabel", "osqp", "daqp"])
+def test_infeasible_contact_velocity_fails_without_exception(solver):
+    _require(solver)
+    plant = make_test_plant()
+    case = biped_case(plant, moving=False)
+    v = np.zeros(plant.num_velocities())
+    v[3:6] = [0.5, 0.0, -2.0]  # whole robot, feet included, moving at 2 m/s
+    plant.SetVelocities(case.ctx, v)
+    cfg = GainQpConfig(solver=solver, contact_velocity_bound=0.0, qdd_bound=1.0)
+    qp = GainQp(plant, cfg, case.selected)
+    sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+    assert not sol.success
+    assert isinstance(sol.status, str) and sol.status and sol.status != "solved"
+    assert sol.K_S is None and sol.qdd is None
+
+
+@pytest.mark.parametrize("formulation", ["full", "reduced"])
+def test_torque_limits_that_cannot_hold_gravity_fail(formulation):
+    plant = make_test_plant(leg_effort=1.0)
+    case = biped_case(plant, moving=False)
+    q_ref, _ = static_stance_inputs(case, 300.0)
+    qa, _ = actuated_qv(plant, case.ctx)
+    cfg = GainQpConfig(formulation=formulation, qdd_bound=0.5)
+    qp = GainQp(plant, cfg, case.selected)
+    sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa)
+    assert not sol.success
+    assert sol.status in ("infeasible", "dual_infeasible", "inaccurate") or \
+        sol.status.startswith("solver_specific_error"), sol.status
+    # with the generous default qdd box the same robot may collapse: feasible
+    sol = GainQp(plant, GainQpConfig(formulation=formulation), case.selected).solve(
+        case.ctx, case.points, q_ref, np.zeros_like(qa), qa)
+    assert sol.success
+    assert np.all(np.abs(sol.tau[:6]) <= 1.0 + 1e-6)
+
+
+def test_gain_rate_term_pulls_towards_previous_gains():
+    a = biped_case(seed=6)
+    b = biped_case(a.plant, seed=7)
+    free = GainQp(a.plant, GainQpConfig(), a.selected)
+    sticky = GainQp(a.plant, GainQpConfig(gain_rate_weight=10.0), a.selected)
+    sa = sticky.solve(a.ctx, a.points, a.q_ref, a.v_ref, a.q_posture)
+    sb = sticky.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
+    fb = free.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
+    assert sa.success and sb.success and fb.success
+    check_solution(b, sticky, sb)
+    d_sticky = np.abs(sb.B_S - sa.B_S).sum() + np.abs(sb.K_S - sa.K_S).sum()
+    d_free = np.abs(fb.B_S - sa.B_S).sum() + np.abs(fb.K_S - sa.K_S).sum()
+    assert d_sticky < 0.5 * d_free
+
+
+def test_constructor_validation():
+    plant = make_test_plant()
+    with pytest.raises(ValueError, match="no joint"):
+        GainQp(plant, GainQpConfig(), ["nope"])
+    with pytest.raises(ValueError, match="duplicate"):
+        GainQp(plant, GainQpConfig(), ["r_knee", "r_knee"])
+    with pytest.raises(ValueError):
+        GainQp(plant, GainQpConfig(solver="nosuchsolver"), ["r_knee"])
+    with pytest.raises(ValueError):
+        GainQp(plant, GainQpConfig(contact_velocity_mode="x"), ["r_knee"])
+    qp = GainQp(plant, GainQpConfig(solver="gurobi"), ["r_knee"])  # unlicensed here
+    if "gurobi" not in available_solvers():
+        case = biped_case(plant)
+        sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+        assert not sol.success and sol.status.startswith("solver_unavailable")
+
+
+def test_config_yaml_round_trip():
+    cfg = GainQpConfig(k_max=2000.0, overdamping_ratio=0.1, solver="osqp",
+                       solver_options={"max_iter": 400, "eps_abs": 1e-5})
+    text = yaml_dump_typed(cfg)
+    back = yaml_load_typed(schema=GainQpConfig, data=text)
+    assert back == cfg
+    part = yaml_load_typed(schema=GainQpConfig,
+                           data="posture_kv: 3.0\nb_max: 2000.0\nsolver: daqp\n")
+    assert part.posture_kv == 3.0 and part.b_max == 2000.0 and part.k_max is None
+    assert part.num_generators == 4 and part.friction_coefficient == 0.7
+
+
+def test_friction_cone_generators():
+    for n in ([0, 0, 1], [0.3, -0.2, 1.0], [1, 0, 0], [0, -1, 0]):
+        n = np.asarray(n, float) / np.linalg.norm(n)
+        G = friction_cone_generators(n, 0.7, 4)
+        assert G.shape == (3, 4)
+        np.testing.assert_allclose(np.linalg.norm(G, axis=0), 1.0)
+        np.testing.assert_allclose(G.T @ n, 1 / math.sqrt(1 + 0.49))
+        # the generators span the pyramid symmetrically around n
+        np.testing.assert_allclose(G.sum(axis=1) / np.linalg.norm(G.sum(axis=1)), n,
+                                   atol=1e-12)
+
+
+# ---------------------------------------------------------------- HRP-4 variants
+
+
+def test_hrp4_post_impact_state():
+    plant = hrp4_plant()
+    case = hrp4_case(plant)
+    qp = GainQp(plant, GainQpConfig(), case.selected)
+    assert plant.num_velocities() == 36 and plant.num_actuators() == 30
+    sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+    check_solution(case, qp, sol)
+    check_contact_velocity(case, qp, sol)
+    assert sol.K_S.shape == (12,)
+
+
+def test_hrp4_static_stance_forces_sum_to_weight():
+    plant = hrp4_plant()
+    case = hrp4_case(plant, moving=False)
+    q_ref, _ = static_stance_inputs(case, 500.0)
+    case.q_ref = q_ref
+    qa, _ = actuated_qv(plant, case.ctx)
+    com = plant.CalcCenterOfMassPositionInWorld(case.ctx)
+    qp = GainQp(plant, GainQpConfig(gain_weight=1e-9, lambda_weight=1e-9), case.selected)
+    sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa, com_target=com)
+    check_solution(case, qp, sol)
+    mg = plant.CalcTotalMass(case.ctx) * 9.81
+    assert abs(sol.contact_forces_W[:, 2].sum() - mg) <= 1e-3 * mg

@@ -107,6 +107,11 @@ class GainQpConfig:
     # rolls). False: the paper's two-sided bound, infeasible when a pad rebounds faster
     # than the torque limits can pull it back.
     contact_velocity_one_sided: bool = True
+    # Weight of a slack on every row of eq. (11) (per (m/s^2)^2 or (rad/s^2)^2); None = hard
+    # rows, the paper's form. A hard (11) is infeasible at ticks where the contact cannot
+    # be stopped within Delta T by torques of the right sign (K, B >= 0); the slack keeps
+    # the QP feasible and makes it approach the bound as closely as it can instead.
+    contact_velocity_slack_weight: Optional[float] = 1.0e4
     # Angular counterpart of contact_velocity_bound in "body" mode (rad/s).
     contact_angular_velocity_bound: float = 0.1
     # Delta T of eq. (11), the control period (s).
@@ -353,6 +358,10 @@ class _Program:
             self.ik = slice(nv + nl, nv + nl + nS)
             self.ib = slice(nv + nl + nS, n)
             self.it = None
+        self.isl = None
+        if cfg.contact_velocity_slack_weight is not None:  # x = (..., slack of eq. 11)
+            self.isl = slice(n, n + self.ncv)
+            n += self.ncv
         self.n = n
         # Rows of the general linear constraint:
         #   [NS dynamics (full)] [tau_S box] [contact velocity] [qdd box (reduced)] [B >= cK]
@@ -432,6 +441,8 @@ class _Program:
         dg[self.il] += 2.0 * cfg.lambda_weight
         dg[self.ik] += 2.0 * cfg.gain_weight * sK * sK
         dg[self.ib] += 2.0 * cfg.gain_weight * sB * sB
+        if self.isl is not None:
+            dg[self.isl] += 2.0 * cfg.contact_velocity_slack_weight
         self.dg = dg
         self.diag = np.diag_indices(n)
         self.Q = np.zeros((n, n))
@@ -807,6 +818,8 @@ class GainQp:
             M[:, prog.it] = Hinv[:, self.v_NS] * self.t_scale
             m0 = -(Hinv @ C)
             A[prog.r_cv] = Jcv @ M
+            if prog.isl is not None:
+                A[prog.r_cv, prog.isl] = np.eye(prog.ncv)
             off = Jcv @ m0
             lb[prog.r_cv] = cv_lo - off
             ub[prog.r_cv] = cv_hi - off
@@ -836,6 +849,8 @@ class GainQp:
                 lb[prog.r_ns] = self.tau_lo_NS - C[self.v_NS]
                 ub[prog.r_ns] = self.tau_hi_NS - C[self.v_NS]
             A[prog.r_cv, iq] = Jcv
+            if prog.isl is not None:
+                A[prog.r_cv, prog.isl] = np.eye(prog.ncv)
             lb[prog.r_cv] = cv_lo
             ub[prog.r_cv] = cv_hi
             Aeq, beq, nF = prog.Aeq, prog.beq, self.nF

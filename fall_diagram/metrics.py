@@ -27,7 +27,8 @@ def _peak_abs(x: np.ndarray) -> float:
     return float(np.max(np.abs(x))) if len(x) else 0.0
 
 
-def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float) -> dict:
+def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
+                    sim_time_s: float | None = None) -> dict:
     """Metrics of a finished run. `fall` is the FallDiagram, `logs` the arrays of log.npz."""
     robot = fall.robot
     plant = fall.plant
@@ -101,7 +102,7 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float) -> di
     if "qp_status" in logs:
         m.update(fall.controller.status_metrics(logs))
 
-    sim_time = float(t[-1] - t[0]) if len(t) else 0.0
+    sim_time = float(sim_time_s) if sim_time_s is not None else float(t[-1] - t[0])
     m["sim_time_s"] = sim_time
     m["wall_time_s"] = float(wall_time_s)
     m["realtime_factor"] = float(sim_time / wall_time_s) if wall_time_s > 0 else None

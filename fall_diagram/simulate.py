@@ -108,7 +108,7 @@ def run(
         fall.visualizer.PublishRecording()
         html = meshcat.StaticHtml()
     logs = collect_logs(fall, context)
-    metrics = compute_metrics(fall, logs, wall_time)
+    metrics = compute_metrics(fall, logs, wall_time, context.get_time())
     result = RunResult(fall=fall, metrics=metrics, logs=logs, html=html)
     if out_dir is not None:
         write_outputs(result, Path(out_dir))

@@ -44,6 +44,13 @@ FOOT_X = (-0.07, 0.13)  # sole corners in the foot frame (the sole is at z = -0.
 FOOT_Y = (-0.05, 0.05)
 
 
+
+
+def HardCfg(**kw) -> GainQpConfig:
+    """The paper's hard eq. (11) (no slack): these tests check its constraint semantics."""
+    kw.setdefault("contact_velocity_slack_weight", None)
+    return GainQpConfig(**kw)
+
 def _leg(side: str, y: float, effort: float) -> str:
     return f"""
   <link name="{side}_thigh"><inertial><origin xyz="0 0 -0.175"/><mass value="3"/>
@@ -335,7 +342,7 @@ def _require(solver):
 def test_moving_contact_state_satisfies_equations(solver, formulation):
     _require(solver)
     case = biped_case()
-    qp = GainQp(case.plant, GainQpConfig(solver=solver, formulation=formulation),
+    qp = GainQp(case.plant, HardCfg(solver=solver, formulation=formulation),
                 case.selected)
     sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
     check_solution(case, qp, sol)
@@ -354,7 +361,7 @@ def test_solvers_and_formulations_agree():
     for solver, formulation in SOLVER_FORMULATIONS:
         if solver not in available_solvers():
             continue
-        qp = GainQp(case.plant, GainQpConfig(solver=solver, formulation=formulation),
+        qp = GainQp(case.plant, HardCfg(solver=solver, formulation=formulation),
                     case.selected)
         sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
         assert sol.success, (solver, formulation, sol.status)
@@ -369,7 +376,7 @@ def test_solvers_and_formulations_agree():
 @pytest.mark.parametrize("mode", ["body", "3d", "normal"])
 def test_contact_velocity_modes(mode):
     case = biped_case(seed=1)
-    qp = GainQp(case.plant, GainQpConfig(contact_velocity_mode=mode), case.selected)
+    qp = GainQp(case.plant, HardCfg(contact_velocity_mode=mode), case.selected)
     sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
     check_solution(case, qp, sol)
     check_contact_velocity(case, qp, sol)
@@ -382,7 +389,7 @@ def test_static_stance_forces_sum_to_weight(formulation):
     q_ref, tau_static = static_stance_inputs(case, K_nom)
     qa, _ = actuated_qv(case.plant, case.ctx)
     com = case.plant.CalcCenterOfMassPositionInWorld(case.ctx)
-    cfg = GainQpConfig(formulation=formulation, gain_weight=1e-9, lambda_weight=1e-9)
+    cfg = HardCfg(formulation=formulation, gain_weight=1e-9, lambda_weight=1e-9)
     qp = GainQp(case.plant, cfg, case.selected)
     case.q_ref = q_ref
     sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa, com_target=com)
@@ -408,7 +415,7 @@ def test_overdamping_and_gain_upper_bounds():
     qa, _ = actuated_qv(case.plant, case.ctx)
     case.q_ref = q_ref
     # Without bounds the stance needs K around 300: k_max = 200 must be active.
-    cfg = GainQpConfig(overdamping_ratio=0.1, k_max=200.0, b_max=1000.0,
+    cfg = HardCfg(overdamping_ratio=0.1, k_max=200.0, b_max=1000.0,
                        gain_weight=1e-9)
     qp = GainQp(case.plant, cfg, case.selected)
     sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa)
@@ -419,7 +426,7 @@ def test_overdamping_and_gain_upper_bounds():
     assert sol.B_S.max() >= 0.1 * 199.0 - 1e-6
     # moving state: B >= c K too
     mc = biped_case(seed=2)
-    cfg = GainQpConfig(overdamping_ratio=0.5, k_max=2000.0, b_max=2000.0)
+    cfg = HardCfg(overdamping_ratio=0.5, k_max=2000.0, b_max=2000.0)
     qp = GainQp(mc.plant, cfg, mc.selected)
     sol = qp.solve(mc.ctx, mc.points, mc.q_ref, mc.v_ref, mc.q_posture)
     check_solution(mc, qp, sol)
@@ -430,7 +437,7 @@ def test_overdamping_and_gain_upper_bounds():
 @pytest.mark.parametrize("formulation", ["full", "reduced"])
 def test_program_cached_and_updated_in_place(formulation):
     case = biped_case(seed=4)
-    cfg = GainQpConfig(formulation=formulation)
+    cfg = HardCfg(formulation=formulation)
     qp = GainQp(case.plant, cfg, case.selected)
     s1 = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
     assert s1.success and s1.program_built and qp.num_builds == 1
@@ -463,7 +470,7 @@ def test_program_cached_and_updated_in_place(formulation):
 
 def test_nan_inputs_fail_without_exception():
     case = biped_case()
-    qp = GainQp(case.plant, GainQpConfig(), case.selected)
+    qp = GainQp(case.plant, HardCfg(), case.selected)
     bad = case.q_ref.copy()
     bad[2] = np.nan
     sol = qp.solve(case.ctx, case.points, bad, case.v_ref, case.q_posture)
@@ -498,7 +505,7 @@ def test_infeasible_contact_velocity_fails_without_exception(solver):
     v = np.zeros(plant.num_velocities())
     v[3:6] = [0.5, 0.0, -2.0]  # whole robot, feet included, moving at 2 m/s
     plant.SetVelocities(case.ctx, v)
-    cfg = GainQpConfig(solver=solver, contact_velocity_bound=0.0, qdd_bound=1.0)
+    cfg = HardCfg(solver=solver, contact_velocity_bound=0.0, qdd_bound=1.0)
     qp = GainQp(plant, cfg, case.selected)
     sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
     assert not sol.success
@@ -512,14 +519,14 @@ def test_torque_limits_that_cannot_hold_gravity_fail(formulation):
     case = biped_case(plant, moving=False)
     q_ref, _ = static_stance_inputs(case, 300.0)
     qa, _ = actuated_qv(plant, case.ctx)
-    cfg = GainQpConfig(formulation=formulation, qdd_bound=0.5)
+    cfg = HardCfg(formulation=formulation, qdd_bound=0.5)
     qp = GainQp(plant, cfg, case.selected)
     sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa)
     assert not sol.success
     assert sol.status in ("infeasible", "dual_infeasible", "inaccurate") or \
         sol.status.startswith("solver_specific_error"), sol.status
     # with the generous default qdd box the same robot may collapse: feasible
-    sol = GainQp(plant, GainQpConfig(formulation=formulation), case.selected).solve(
+    sol = GainQp(plant, HardCfg(formulation=formulation), case.selected).solve(
         case.ctx, case.points, q_ref, np.zeros_like(qa), qa)
     assert sol.success
     assert np.all(np.abs(sol.tau[:6]) <= 1.0 + 1e-6)
@@ -528,8 +535,8 @@ def test_torque_limits_that_cannot_hold_gravity_fail(formulation):
 def test_gain_rate_term_pulls_towards_previous_gains():
     a = biped_case(seed=6)
     b = biped_case(a.plant, seed=7)
-    free = GainQp(a.plant, GainQpConfig(), a.selected)
-    sticky = GainQp(a.plant, GainQpConfig(gain_rate_weight=10.0), a.selected)
+    free = GainQp(a.plant, HardCfg(), a.selected)
+    sticky = GainQp(a.plant, HardCfg(gain_rate_weight=10.0), a.selected)
     sa = sticky.solve(a.ctx, a.points, a.q_ref, a.v_ref, a.q_posture)
     sb = sticky.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
     fb = free.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
@@ -543,14 +550,14 @@ def test_gain_rate_term_pulls_towards_previous_gains():
 def test_constructor_validation():
     plant = make_test_plant()
     with pytest.raises(ValueError, match="no joint"):
-        GainQp(plant, GainQpConfig(), ["nope"])
+        GainQp(plant, HardCfg(), ["nope"])
     with pytest.raises(ValueError, match="duplicate"):
-        GainQp(plant, GainQpConfig(), ["r_knee", "r_knee"])
+        GainQp(plant, HardCfg(), ["r_knee", "r_knee"])
     with pytest.raises(ValueError):
-        GainQp(plant, GainQpConfig(solver="nosuchsolver"), ["r_knee"])
+        GainQp(plant, HardCfg(solver="nosuchsolver"), ["r_knee"])
     with pytest.raises(ValueError):
-        GainQp(plant, GainQpConfig(contact_velocity_mode="x"), ["r_knee"])
-    qp = GainQp(plant, GainQpConfig(solver="gurobi"), ["r_knee"])  # unlicensed here
+        GainQp(plant, HardCfg(contact_velocity_mode="x"), ["r_knee"])
+    qp = GainQp(plant, HardCfg(solver="gurobi"), ["r_knee"])  # unlicensed here
     if "gurobi" not in available_solvers():
         case = biped_case(plant)
         sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
@@ -587,7 +594,7 @@ def test_friction_cone_generators():
 def test_hrp4_post_impact_state():
     plant = hrp4_plant()
     case = hrp4_case(plant)
-    qp = GainQp(plant, GainQpConfig(), case.selected)
+    qp = GainQp(plant, HardCfg(), case.selected)
     assert plant.num_velocities() == 36 and plant.num_actuators() == 30
     sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
     check_solution(case, qp, sol)
@@ -602,8 +609,35 @@ def test_hrp4_static_stance_forces_sum_to_weight():
     case.q_ref = q_ref
     qa, _ = actuated_qv(plant, case.ctx)
     com = plant.CalcCenterOfMassPositionInWorld(case.ctx)
-    qp = GainQp(plant, GainQpConfig(gain_weight=1e-9, lambda_weight=1e-9), case.selected)
+    qp = GainQp(plant, HardCfg(gain_weight=1e-9, lambda_weight=1e-9), case.selected)
     sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa, com_target=com)
     check_solution(case, qp, sol)
     mg = plant.CalcTotalMass(case.ctx) * 9.81
     assert abs(sol.contact_forces_W[:, 2].sum() - mg) <= 1e-3 * mg
+
+
+
+def test_contact_velocity_slack_keeps_infeasible_tick_feasible():
+    """Where the hard eq. (11) is infeasible (feet moving at 2 m/s, bound 0, tight qdd box
+    relaxed), the default slack form solves, satisfies the equation of motion and the gain
+    signs; where the hard form is feasible, both give the same optimum (slack ~ 0)."""
+    plant = make_test_plant()
+    case = biped_case(plant, moving=False)
+    v = np.zeros(plant.num_velocities())
+    v[3:6] = [0.5, 0.0, -8.0]  # stopping within Delta T needs 1600 m/s^2 > the qdd box
+    plant.SetVelocities(case.ctx, v)
+    hard = GainQp(plant, HardCfg(contact_velocity_bound=0.0), case.selected)
+    assert not hard.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture).success
+    soft = GainQp(plant, GainQpConfig(contact_velocity_bound=0.0), case.selected)
+    sol = soft.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+    assert sol.success, sol.status
+    assert np.all(sol.K_S >= -1e-9) and np.all(sol.B_S >= -1e-9)
+    assert np.all(np.abs(sol.qdd) <= soft.config.qdd_bound + 1e-6)
+    # feasible case: same optimum
+    ok = biped_case(plant)
+    a = GainQp(plant, HardCfg(), ok.selected).solve(ok.ctx, ok.points, ok.q_ref, ok.v_ref,
+                                                    ok.q_posture)
+    b = GainQp(plant, GainQpConfig(), ok.selected).solve(ok.ctx, ok.points, ok.q_ref,
+                                                         ok.v_ref, ok.q_posture)
+    assert a.success and b.success
+    assert b.cost == pytest.approx(a.cost, rel=1e-3, abs=1e-6)

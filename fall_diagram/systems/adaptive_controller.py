@@ -146,9 +146,9 @@ class AdaptiveGainController(GainController):
         sel = np.array(selected, dtype=int)
         ok = solution is not None and solution.success
         airborne = not points  # bounced off: no contact for the QP; hold, not a failure
-        if ok:
-            last_kp[sel] = solution.K_S
-            last_kd[sel] = solution.B_S
+        if ok:  # K, B >= 0 hold to the solver's tolerance: clip its -1e-10s
+            last_kp[sel] = np.maximum(solution.K_S, 0.0)
+            last_kd[sel] = np.maximum(solution.B_S, 0.0)
         elif not airborne:
             status[STATUS["failures"]] += 1
         # selected motors: this tick's gains, else the last feasible ones, else stiff

@@ -1,0 +1,97 @@
+"""Closed loop with the adaptive-gains QP (paper V) after the 1 m drop, and its fallback."""
+
+import numpy as np
+import pytest
+
+from conftest import drop_run, drop_scenario
+from fall_diagram.systems.adaptive_controller import STATUS
+
+
+def tick_rows(run):
+    s = run.logs["qp_status"]
+    return np.flatnonzero(np.diff(np.concatenate([[0.0], s[:, STATUS["ticks"]]])) > 0)
+
+
+def test_adaptive_keeps_torques_within_limits_at_every_tick():
+    run = drop_run("adaptive")
+    robot = run.fall.robot
+    rows = tick_rows(run)
+    assert len(rows) > 100  # the QP ran every control period after the impact
+    legs = robot.chains["right_leg"] + robot.chains["left_leg"]
+    tau = run.logs["tau_unclipped"][rows][:, legs]
+    assert np.all(np.abs(tau) <= robot.effort_limit[legs] * (1 + 1e-6) + 1e-6)
+
+
+def test_adaptive_gains_are_nonnegative_and_bounded():
+    run = drop_run("adaptive")
+    ctrl = run.fall.controller
+    kp, kd = run.logs["kp"], run.logs["kd"]
+    assert np.all(kp >= 0) and np.all(kd >= 0)
+    assert np.all(kp <= ctrl.k_max + 1e-6) and np.all(kd <= np.maximum(ctrl.b_max, ctrl.kd_stiff) + 1e-6)
+    # the legs' gains change after the impact: they are the QP's, not the stiff ones
+    t_imp = run.metrics["impact_time_s"]
+    after = run.logs["t"] > t_imp + 0.01
+    knee = run.fall.robot.motor("R_KNEE_P")
+    assert np.max(kp[after, knee]) < ctrl.kp_stiff[knee]
+
+
+def test_adaptive_stays_off_knee_limit_and_is_softer_than_stiff():
+    adaptive, stiff = drop_run("adaptive"), drop_run("stiff")
+    robot = adaptive.fall.robot
+    for knee in ("R_KNEE_P", "L_KNEE_P"):
+        q = adaptive.logs["state"][:, robot.q_index[robot.motor(knee)]]
+        assert robot.upper[robot.motor(knee)] - q.max() > 0.5
+    assert (adaptive.metrics["peak_imu_accel_z_filtered_mps2"]
+            < stiff.metrics["peak_imu_accel_z_filtered_mps2"])
+    assert adaptive.metrics["qp_failures"] == 0
+    assert adaptive.metrics["qp_programs_built"] <= 4  # one per contact configuration
+
+
+def test_qp_metrics_reported():
+    m = drop_run("adaptive").metrics
+    for key in ("qp_failures", "qp_solve_ms_median", "qp_solve_ms_p99", "qp_tick_ms_median",
+                "qp_tick_ms_p99"):
+        assert key in m and m[key] is not None, key
+    assert m["qp_tick_ms_median"] >= m["qp_solve_ms_median"] > 0
+
+
+def test_infeasible_qp_falls_back_and_the_run_completes():
+    """The paper's hard contact-velocity bound, made nearly impossible (0 m/s with a tiny
+    qdd box): most ticks fail; the simulation still completes, failures are counted, and at
+    each failed tick the legs hold the gains they had (the last feasible, or stiff)."""
+    from fall_diagram.simulate import run
+
+    s = drop_scenario(0.7, extra="""  controller:
+    adaptive: {contact_velocity_slack_weight: null, contact_velocity_bound: 0.0,
+               qdd_bound: 0.1}
+""")
+    r = run(s, "adaptive", record=False)
+    m = r.metrics
+    assert m["sim_time_s"] == pytest.approx(0.7)
+    assert m["qp_failures"] > 10
+    rows = tick_rows(r)
+    status = r.logs["qp_status"]
+    failed = rows[status[rows, STATUS["success"]] == 0]
+    assert len(failed) == m["qp_failures"]
+    legs = r.fall.robot.chains["right_leg"] + r.fall.robot.chains["left_leg"]
+    for k in failed:
+        np.testing.assert_array_equal(r.logs["kp"][k, legs], r.logs["kp"][k - 1, legs])
+        np.testing.assert_array_equal(r.logs["kd"][k, legs], r.logs["kd"][k - 1, legs])
+
+
+def test_nan_state_is_a_counted_failure_that_holds_the_last_gains():
+    from fall_diagram.diagram import MakeFallDiagram
+    from fall_diagram.simulate import collect_logs
+    from pydrake.systems.analysis import Simulator
+
+    fall = MakeFallDiagram(drop_scenario(0.7), method="adaptive")
+    fall.controller.inject_failure_after(0.55)
+    sim = Simulator(fall.diagram)
+    fall.set_initial_state(sim.get_mutable_context())
+    sim.AdvanceTo(0.7)
+    logs = collect_logs(fall, sim.get_context())
+    s = logs["qp_status"]
+    t = logs["t"]
+    assert s[-1, STATUS["failures"]] > 10
+    held = logs["kp"][t > 0.56]
+    np.testing.assert_array_equal(held, np.broadcast_to(held[0], held.shape))

@@ -52,9 +52,13 @@ def main() -> None:
               f"{scenario.duration / med:.2f} | {med / base:.2f} |")
     if "adaptive" in extra and "qp_tick_ms_median" in extra["adaptive"]:
         a = extra["adaptive"]
-        print(f"\nadaptive QP (last run): {a['qp_ticks']} ticks, {a['qp_failures']} failures, "
-              f"tick median {a['qp_tick_ms_median']:.3f} ms, p99 {a['qp_tick_ms_p99']:.3f} ms, "
-              f"solve median {a['qp_solve_ms_median']:.3f} ms")
+        print(f"\nadaptive QP in the closed loop (last run): {a['qp_ticks']} ticks, "
+              f"{a['qp_failures']} failures, solver {scenario.controller.adaptive.solver}")
+        print("\n| per tick (ms) | median | p99 |\n|---|---|---|")
+        for key, label in (("qp_dynamics_ms", "dynamics terms"),
+                           ("qp_update_ms", "dynamics + in-place update"),
+                           ("qp_solve_ms", "solver"), ("qp_tick_ms", "whole tick")):
+            print(f"| {label} | {a[key + '_median']:.3f} | {a[key + '_p99']:.3f} |")
 
 
 if __name__ == "__main__":

@@ -10,6 +10,8 @@ LIMIT_TOLERANCE_RAD = 0.02
 # Window of the moving average of the IMU acceleration (s): per-sample peaks depend on the
 # step and the contact model, the 10 ms average far less (see docs/reproduction.md).
 FILTER_WINDOW_S = 0.010
+# Start of the "after the impact transient" window, after the first impact (s).
+POST_IMPACT_SKIP_S = 0.010
 
 
 def moving_average(x: np.ndarray, window: int) -> np.ndarray:
@@ -71,6 +73,15 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     # jerk of the 10 ms average: a per-sample derivative would mostly measure the step
     jerk = np.gradient(a_f, dt, axis=0) if len(t) > 2 else np.zeros_like(a_f)
     m["peak_imu_jerk_mps3"] = float(np.max(np.linalg.norm(jerk, axis=1)))
+    # The same peaks from 10 ms after the first impact on: the foot's stop on its pad in
+    # the first milliseconds is the same for every method (no gain acts before the first
+    # tick), and it dominates the peaks above.
+    if m["impact_time_s"] is not None:
+        late = t > m["impact_time_s"] + POST_IMPACT_SKIP_S
+        m["peak_imu_accel_z_filtered_after_10ms_mps2"] = _peak_abs(a_f[late, 2])
+        m["peak_imu_jerk_after_10ms_mps3"] = (
+            float(np.max(np.linalg.norm(jerk[late], axis=1))) if np.any(late) else 0.0
+        )
 
     margin = np.minimum(q - robot.lower, robot.upper - q)
     per_joint = margin.min(axis=0)

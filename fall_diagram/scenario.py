@@ -134,6 +134,9 @@ class ControllerConfig:
     # Adaptive gains never exceed this fraction of each joint's stiff Kp (the paper relaxes
     # the default high gains; above them the held gain over-reacts between ticks).
     adaptive_k_max_stiff_ratio: float = 1.0
+    # The adaptive QP's CoM task (paper eq. 14): CoM over the touching bodies' centre,
+    # damped vertically; off: posture task only.
+    adaptive_com_task: bool = True
     # ... and B stays below this fraction of the explicit PD's stability limit at the plant
     # step, 2 I_drive / time_step (I_drive: the joint's reflected drive inertia).
     adaptive_b_max_stability_ratio: float = 0.5

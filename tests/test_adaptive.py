@@ -41,8 +41,8 @@ def test_adaptive_stays_off_knee_limit_and_is_softer_than_stiff():
     for knee in ("R_KNEE_P", "L_KNEE_P"):
         q = adaptive.logs["state"][:, robot.q_index[robot.motor(knee)]]
         assert robot.upper[robot.motor(knee)] - q.max() > 0.5
-    assert (adaptive.metrics["peak_imu_accel_z_filtered_mps2"]
-            < stiff.metrics["peak_imu_accel_z_filtered_mps2"])
+    for key in ("peak_imu_accel_z_filtered_mps2", "peak_imu_accel_z_filtered_after_10ms_mps2"):
+        assert adaptive.metrics[key] < stiff.metrics[key], key
     assert adaptive.metrics["qp_failures"] == 0
     assert adaptive.metrics["qp_programs_built"] <= 4  # one per contact configuration
 
@@ -95,3 +95,24 @@ def test_nan_state_is_a_counted_failure_that_holds_the_last_gains():
     assert s[-1, STATUS["failures"]] > 10
     held = logs["kp"][t > 0.56]
     np.testing.assert_array_equal(held, np.broadcast_to(held[0], held.shape))
+
+
+def test_qp_contacts_are_the_impacted_bodies_predefined_points():
+    """Choice: the QP's contacts are each touching impact body's predefined points (4 sole
+    corners in the sole plane), not the contact results' points."""
+    from fall_diagram.diagram import MakeFallDiagram
+
+    fall = MakeFallDiagram(drop_scenario(0.1), method="adaptive")
+    ctrl, robot = fall.controller, fall.robot
+    names = [b.name for b in robot.impact_bodies]
+    r_sole = ctrl._contact_points[names.index("r_sole")]
+    assert len(r_sole) == 4
+    p = np.array([c.p_BC for c in r_sole])
+    np.testing.assert_allclose(p[:, 2], 0.0, atol=1e-12)  # the sole plane
+    np.testing.assert_allclose(sorted(set(np.round(np.abs(p[:, 0]), 6))), [0.09])
+    assert all(c.body_name == "r_sole" for c in r_sole)
+    # one point per knee and hand pad
+    assert len(ctrl._contact_points[names.index("r_knee")]) == 1
+    # during the drop the QP got 8 points with both feet down
+    s = drop_run("adaptive").logs["qp_status"]
+    assert s[:, STATUS["num_contacts"]].max() == 8

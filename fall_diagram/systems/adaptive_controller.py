@@ -24,6 +24,7 @@ STATUS_FIELDS = (
     "num_contacts",  # contact points given to the QP
     "iterations",  # solver iterations (-1 when not reported)
     "program_built",  # 1 when this tick built a new MathematicalProgram
+    "dynamics_ms",  # last tick: dynamics terms (H, C, Jacobians) only
 )
 STATUS = {name: i for i, name in enumerate(STATUS_FIELDS)}
 
@@ -76,7 +77,7 @@ class AdaptiveGainController(GainController):
             "contact_forces", len(robot.impact_bodies) + 1
         )
         self._status_index = self.DeclareDiscreteState(
-            np.array([0, -1, 0, 0, 0, 0, 0, 0, 0, -1, 0], dtype=float)
+            np.array([0, -1, 0, 0, 0, 0, 0, 0, 0, -1, 0, 0], dtype=float)
         )
         self._last_kp_index = self.DeclareDiscreteState(np.full(robot.nu, np.nan))
         self._last_kd_index = self.DeclareDiscreteState(np.full(robot.nu, np.nan))
@@ -86,6 +87,7 @@ class AdaptiveGainController(GainController):
         self._contact_points = [self._body_contact_points(k)
                                 for k in range(len(robot.impact_bodies))]
         self._inject_failure_after: float | None = None
+        self._com_task = controller_config.adaptive_com_task
 
     # --- helpers -----------------------------------------------------------------------
     def _body_contact_points(self, k: int) -> list[ContactPoint]:
@@ -139,7 +141,7 @@ class AdaptiveGainController(GainController):
             solution = self._qp_for(selected).solve(
                 self._plant_context, points,
                 self._to_actuators(q_ref), self._to_actuators(v_ref),
-                self._to_actuators(q_ref),
+                self._to_actuators(q_ref), self._com_target(in_contact),
             )
         last_kp = context.get_discrete_state(self._last_kp_index).get_value().copy()
         last_kd = context.get_discrete_state(self._last_kd_index).get_value().copy()
@@ -165,6 +167,7 @@ class AdaptiveGainController(GainController):
                 solution.iterations if solution.iterations is not None else -1
             )
             status[STATUS["program_built"]] = 1 if solution.program_built else 0
+            status[STATUS["dynamics_ms"]] = solution.dynamics_time * 1e3
         else:
             status[STATUS["solve_ms"]] = status[STATUS["update_ms"]] = 0.0
             status[STATUS["tick_ms"]] = 0.0
@@ -172,6 +175,21 @@ class AdaptiveGainController(GainController):
         status[STATUS["num_contacts"]] = len(points)
         self._pending = (status, last_kp, last_kd)
         return q_ref, v_ref, kp, kd
+
+    def _com_target(self, in_contact: list[int]):
+        """CoM set-point (paper eq. 14's CoM task): horizontally over the centre of the
+        touching impact bodies (the support), vertically where it is now, so that on z
+        only the task's damping acts (it asks the QP to stop the CoM's fall, not to lift
+        it). None (no CoM task) when the scenario turns it off."""
+        if not self._com_task or not in_contact:
+            return None
+        ctx = self._plant_context
+        plant = self.robot.plant
+        p_support = np.mean([
+            self.robot.body(self.robot.impact_bodies[k].body).EvalPoseInWorld(ctx).translation()
+            for k in in_contact], axis=0)
+        com = plant.CalcCenterOfMassPositionInWorld(ctx)
+        return np.array([p_support[0], p_support[1], com[2]])
 
     def _to_actuators(self, motor_vector: np.ndarray) -> np.ndarray:
         out = np.empty(self.robot.nu)
@@ -207,6 +225,7 @@ class AdaptiveGainController(GainController):
 
         stats("qp_solve_ms", solved[:, STATUS["solve_ms"]])
         stats("qp_update_ms", solved[:, STATUS["update_ms"]])
+        stats("qp_dynamics_ms", solved[:, STATUS["dynamics_ms"]])
         stats("qp_tick_ms", solved[:, STATUS["tick_ms"]])
         m["qp_programs_built"] = int(rows[:, STATUS["program_built"]].sum()) if len(rows) else 0
         return m

@@ -488,6 +488,8 @@ class _Program:
         self.R3 = np.zeros((3 * self.nc, 3 * self.nc))
         for i in range(self.nc):
             self.R3[3 * i:3 * i + 3, 3 * i:3 * i + 3] = _contact_rotation(normals[i])
+        self.R_body = [_contact_rotation(normals[rows[::3] // 3].mean(axis=0))
+                       for (_, _, rows, _) in self.frames_groups]
         self.G = np.stack([friction_cone_generators(n_, mu, ng) for n_ in normals])
         for i in range(self.nc):
             self.Gb[3 * i:3 * i + 3, ng * i:ng * (i + 1)] = self.G[i]
@@ -755,14 +757,6 @@ class GainQp:
             else:
                 Jdv[rows] = plant.CalcBiasTranslationalAcceleration(
                     ctx, kV, frame, P, W, W).T.ravel()
-        if cfg.contact_velocity_one_sided and self._cv_mode != "normal":
-            # express the linear rows in each contact's frame (t1, t2, n): n is the last row
-            if body_mode:
-                for i, (frame, P, rows, centroid) in enumerate(prog.frames_groups):
-                    n = normals[rows[::3] // 3].mean(axis=0)
-                    R = _contact_rotation(n)
-                    prog.Jb[6 * i + 3:6 * i + 6] = R @ prog.Jb[6 * i + 3:6 * i + 6]
-                    prog.Jbdv[6 * i + 3:6 * i + 6] = R @ prog.Jbdv[6 * i + 3:6 * i + 6]
         use_com = com_target is not None and cfg.com_weight > 0
         if use_com:
             Jcom = plant.CalcJacobianCenterOfMassTranslationalVelocity(ctx, kV, W, W)
@@ -774,6 +768,11 @@ class GainQp:
 
         # ---------------- coefficient updates
         prog.set_normals(normals, cfg.friction_coefficient, cfg.num_generators)
+        if cfg.contact_velocity_one_sided and body_mode:
+            # express the linear rows in each contact body's frame (t1, t2, n), n last
+            for i, R in enumerate(prog.R_body):
+                prog.Jb[6 * i + 3:6 * i + 6] = R @ prog.Jb[6 * i + 3:6 * i + 6]
+                prog.Jbdv[6 * i + 3:6 * i + 6] = R @ prog.Jbdv[6 * i + 3:6 * i + 6]
         JtG = Jc.T @ prog.Gb  # (nv, Nc*Ng): generalized force of lambda
         if body_mode:
             Jcv, bcv = prog.Jb, prog.Jbdv

@@ -29,7 +29,9 @@ from fall_diagram.robot import IMU_BODY, IMU_OFFSET, SOLE_FRAMES, Robot, default
 from fall_diagram.scenario import Scenario, ScenarioError, resolve_path
 from fall_diagram.systems.gain_controllers import BaselineGainController, GainController
 from fall_diagram.systems.impact_monitor import ImpactMonitor
+from fall_diagram.systems.fall_detector import FallDetector
 from fall_diagram.systems.pd_actuator import PdActuator
+from fall_diagram.systems.pushes import Pushes
 
 GRAVITY = 9.81
 
@@ -49,6 +51,8 @@ class FallDiagram:
     scenario: Scenario
     method: str
     x0: np.ndarray
+    surfaces: list = dc.field(default_factory=list)
+    detector: FallDetector | None = None
     meshcat: Meshcat | None = None
     visualizer: MeshcatVisualizer | None = None
 
@@ -76,17 +80,26 @@ def _add_robot(plant: MultibodyPlant, scenario: Scenario):
     return instances[0]
 
 
-def _add_floor(plant: MultibodyPlant, scenario: Scenario) -> None:
-    env = scenario.environment
+def _environment_properties(env, friction: float) -> ProximityProperties:
     props = ProximityProperties()
     AddContactMaterial(
-        friction=CoulombFriction(env.floor_friction, env.floor_friction),
+        friction=CoulombFriction(friction, friction),
         point_stiffness=env.floor_stiffness,
         properties=props,
     )
     # SAP's linear dissipation; Drake combines a pair's stiffnesses in series and adds their
     # relaxation times, so the robot's pads set the contact's compliance on a stiff floor.
     props.AddProperty("material", "relaxation_time", env.floor_relaxation_time)
+    return props
+
+
+def _add_environment(plant: MultibodyPlant, scenario: Scenario) -> list:
+    """The floor and the scenario's boxes, welded to the world; returns the landing
+    surfaces (the paper's map of planar surfaces, IV step 2)."""
+    from fall_diagram.landing import Surface, box_surfaces
+
+    env = scenario.environment
+    props = _environment_properties(env, env.floor_friction)
     # A thick box rather than a HalfSpace: same point contact, and no deformable-contact
     # warning from Drake.
     X_WF = RigidTransform([0.0, 0.0, env.floor_height - 0.5])
@@ -98,6 +111,21 @@ def _add_floor(plant: MultibodyPlant, scenario: Scenario) -> None:
         "floor_visual",
         np.array([0.75, 0.75, 0.72, 1.0]),
     )
+    h = env.floor_half_size
+    surfaces = [Surface.from_rectangle(
+        "floor", [0.0, 0.0, env.floor_height], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 2 * h, 2 * h,
+        env.floor_friction)]
+    for box in env.boxes:
+        X_WB = RigidTransform(RollPitchYaw(box.rpy), box.center)
+        shape = Box(*box.size)
+        plant.RegisterCollisionGeometry(plant.world_body(), X_WB, shape, f"env/{box.name}",
+                                        _environment_properties(env, box.friction))
+        plant.RegisterVisualGeometry(plant.world_body(), X_WB, shape,
+                                     f"env/{box.name}_visual", np.array(box.color))
+        if box.landing_faces:
+            surfaces += box_surfaces(box.name, X_WB, box.size, box.friction,
+                                     faces=tuple(box.landing_faces))
+    return surfaces
 
 
 def initial_state(robot: Robot, scenario: Scenario) -> np.ndarray:
@@ -200,7 +228,7 @@ def MakeFallDiagram(
     plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
     plant.set_name("plant")
     model_instance = _add_robot(plant, scenario)
-    _add_floor(plant, scenario)
+    surfaces = _add_environment(plant, scenario)
     plant.Finalize()
     try:
         robot = Robot(plant, model_instance, scenario.model.name_map, scene_graph)
@@ -230,6 +258,25 @@ def MakeFallDiagram(
     for name in ("q_ref", "v_ref", "kp", "kd"):
         builder.Connect(controller.GetOutputPort(name), pd.GetInputPort(name))
     builder.Connect(pd.GetOutputPort("actuation"), plant.get_actuation_input_port(model_instance))
+    if scenario.pushes:
+        try:
+            pushes = [(robot.body(p.body).index(), p.point, p.force, p.start, p.duration)
+                      for p in scenario.pushes]
+        except ValueError as e:
+            raise ScenarioError(f"scenario '{scenario.name}': field 'pushes': {e}") from None
+        pusher = builder.AddNamedSystem("pushes", Pushes(pushes))
+        builder.Connect(pusher.GetOutputPort("spatial_forces"),
+                        plant.get_applied_spatial_force_input_port())
+    detector = builder.AddNamedSystem(
+        "fall_detector",
+        FallDetector(robot, scenario.fall_detection, scenario.controller.control_period,
+                     scenario.environment.floor_height,
+                     scenario.controller.impact_force_threshold),
+    )
+    builder.Connect(state, detector.GetInputPort("state"))
+    builder.Connect(monitor.GetOutputPort("contact_forces"), detector.GetInputPort("contact_forces"))
+    if controller.HasInputPort("fall_state"):
+        builder.Connect(detector.GetOutputPort("fall_state"), controller.GetInputPort("fall_state"))
 
     imu = builder.AddNamedSystem(
         "waist_imu",
@@ -260,6 +307,7 @@ def MakeFallDiagram(
     log("q_ref", controller.GetOutputPort("q_ref"))
     log("contact_forces", monitor.GetOutputPort("contact_forces"))
     log("impact_times", monitor.GetOutputPort("impact_times"))
+    log("fall_state", detector.GetOutputPort("fall_state"))
     if controller.HasOutputPort("qp_status"):
         # at the plant step: impact-triggered ticks fall between control periods
         sink = LogVectorOutput(controller.GetOutputPort("qp_status"), builder, dt)
@@ -277,5 +325,6 @@ def MakeFallDiagram(
     return FallDiagram(
         diagram=diagram, plant=plant, scene_graph=scene_graph, robot=robot,
         controller=controller, monitor=monitor, pd=pd, loggers=loggers, scenario=scenario,
-        method=method, x0=x0, meshcat=meshcat, visualizer=visualizer,
+        method=method, x0=x0, surfaces=surfaces, detector=detector, meshcat=meshcat,
+        visualizer=visualizer,
     )

@@ -110,6 +110,11 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
         n: float(v) for n, v in zip(names + ["other"], f.sum(axis=0) * dt)
     }
 
+    if "fall_state" in logs and len(logs["fall_state"]):
+        fs = logs["fall_state"][-1]
+        m["fall_detected"] = bool(fs[0] > 0.5)
+        m["detection_time_s"] = float(fs[1]) if fs[0] > 0.5 else None
+        m["fall_direction"] = [float(v) for v in fs[2:5]] if fs[0] > 0.5 else None
     if "qp_status" in logs:
         m.update(fall.controller.status_metrics(logs))
 

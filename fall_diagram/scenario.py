@@ -71,6 +71,24 @@ class InitialConfig:
 
 
 @dc.dataclass
+class BoxConfig:
+    # Name (unique): geometry "env/<name>", landing surfaces "<name>/<face>".
+    name: str = "box"
+    # Centre (m) and orientation (roll pitch yaw, rad) in the world.
+    center: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.5])
+    rpy: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Size along the box's x, y, z (m).
+    size: list[float] = dc.field(default_factory=lambda: [1.0, 1.0, 1.0])
+    # Coulomb friction.
+    friction: float = 0.8
+    # Faces offered to the landing-point search as candidate impact surfaces: any of top,
+    # front (+x), back (-x), left (+y), right (-y), bottom.
+    landing_faces: list[str] = dc.field(default_factory=lambda: ["top"])
+    # Display colour (RGBA).
+    color: list[float] = dc.field(default_factory=lambda: [0.55, 0.45, 0.35, 1.0])
+
+
+@dc.dataclass
 class EnvironmentConfig:
     # Height (m) of the floor plane.
     floor_height: float = 0.0
@@ -81,6 +99,39 @@ class EnvironmentConfig:
     floor_stiffness: float = 1.0e7
     # SAP dissipation time scale of the floor (s); added to the pads' own.
     floor_relaxation_time: float = 0.0
+    # Half-size (m) of the floor rectangle offered to the landing search.
+    floor_half_size: float = 10.0
+    # Tables, walls, boxes, steps: welded boxes, collision geometry and landing surfaces.
+    boxes: list[BoxConfig] = dc.field(default_factory=list)
+
+
+@dc.dataclass
+class PushConfig:
+    # HRP-4 link pushed.
+    body: str = "torso"
+    # Force (N) in the world frame, applied at `point` ...
+    force: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # ... a point of the body, in the body frame (m).
+    point: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Start time and duration (s).
+    start: float = 0.1
+    duration: float = 0.1
+
+
+@dc.dataclass
+class FallDetectionConfig:
+    # Run the fall detector (IV step 1). Off: never detects (the drop test needs none).
+    enabled: bool = True
+    # A fall when the capture point leaves the support polygon (feet in contact) by more
+    # than this (m) ...
+    capture_point_margin: float = 0.02
+    # ... or the torso tilts more than this from vertical (rad) ...
+    tilt_threshold: float = 0.35
+    # ... or the waist's angular speed exceeds this (rad/s).
+    angular_velocity_threshold: float = 2.0
+    # Minimum horizontal CoM displacement (m) for eq. (2)'s direction; before that, the
+    # direction of the capture point from the support polygon's centre.
+    direction_min_displacement: float = 0.005
 
 
 @dc.dataclass
@@ -160,6 +211,9 @@ class Scenario:
     # Drake's MultibodyPlantConfig (time_step, contact_model, discrete_contact_approximation, ...).
     plant: MultibodyPlantConfig = dc.field(default_factory=_default_plant_config)
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
+    # External pushes that start a fall (ExternallyAppliedSpatialForce).
+    pushes: list[PushConfig] = dc.field(default_factory=list)
+    fall_detection: FallDetectionConfig = dc.field(default_factory=FallDetectionConfig)
     recording: RecordingConfig = dc.field(default_factory=RecordingConfig)
     # Output directory (relative to the current directory) when the command line gives none.
     output_dir: str = "out"
@@ -359,6 +413,24 @@ def validate_scenario(s: Scenario, where: str) -> None:
         "must be >= 0",
     )
     _check(s.recording.frames_per_second > 0, where, "recording.frames_per_second", "must be > 0")
+    names = set()
+    for i, box in enumerate(s.environment.boxes):
+        f = f"environment.boxes[{i}]"
+        _check(box.name not in names, where, f + ".name", f"'{box.name}' is used twice")
+        names.add(box.name)
+        _check(len(box.center) == 3, where, f + ".center", "needs 3 numbers")
+        _check(len(box.rpy) == 3, where, f + ".rpy", "needs 3 numbers")
+        _check(len(box.size) == 3 and min(box.size) > 0, where, f + ".size",
+               "needs 3 positive numbers")
+        _check(len(box.color) == 4, where, f + ".color", "needs 4 numbers (RGBA)")
+        for face in box.landing_faces:
+            _check(face in ("top", "bottom", "front", "back", "left", "right"), where,
+                   f + ".landing_faces", f"unknown face '{face}'")
+    for i, push in enumerate(s.pushes):
+        f = f"pushes[{i}]"
+        _check(len(push.force) == 3, where, f + ".force", "needs 3 numbers")
+        _check(len(push.point) == 3, where, f + ".point", "needs 3 numbers")
+        _check(push.duration > 0 and push.start >= 0, where, f, "start >= 0, duration > 0")
     model_file = s.model.file
     if not model_file.startswith("package://"):
         path = Path(s.base_dir) / model_file

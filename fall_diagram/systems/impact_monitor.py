@@ -24,7 +24,8 @@ class ImpactMonitor(LeafSystem):
         - contact_forces
 
     Runs at the plant step. An impact body touches when the normal force of the contacts
-    involving it exceeds ``force_threshold``. ``impact_times[k]`` is the time of body k's
+    involving it exceeds ``force_threshold``; it impacts when it touches after having been
+    free (a sole resting on the floor at the start does not impact until it has left it). ``impact_times[k]`` is the time of body k's
     first touch (-1 before). ``q_frozen`` holds, for each motor of an impacted body's chain,
     the joint position at the plant step just before that chain's first impact (NaN for
     motors not frozen yet): the reference the compliant PD holds (paper V: "q_ref is set to
@@ -47,6 +48,9 @@ class ImpactMonitor(LeafSystem):
         self._frozen_index = self.DeclareDiscreteState(np.full(robot.nu, np.nan))
         self._last_q_index = self.DeclareDiscreteState(np.zeros(robot.nu))
         self._first_update_index = self.DeclareDiscreteState(np.ones(1))
+        # 1 once the body has been out of contact: a body resting on the floor at the start
+        # (soles of a standing robot) has not impacted until it leaves and touches again
+        self._was_free_index = self.DeclareDiscreteState(np.zeros(nb))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("impact_times", self._times_index)
         self.DeclareStateOutputPort("q_frozen", self._frozen_index)
@@ -100,8 +104,14 @@ class ImpactMonitor(LeafSystem):
         first = context.get_discrete_state(self._first_update_index).get_value()[0] > 0
         last_q = q if first else context.get_discrete_state(self._last_q_index).get_value()
         forces = self.normal_forces(self._contact_port.Eval(context))
+        touching = forces[: len(times)] > self._threshold
+        was_free = context.get_discrete_state(self._was_free_index).get_value().copy()
+        if first:
+            was_free[:] = ~touching
         for k in range(len(times)):
-            if times[k] < 0 and forces[k] > self._threshold:
+            if not touching[k]:
+                was_free[k] = 1.0
+            elif times[k] < 0 and was_free[k] > 0:
                 times[k] = t
                 motors = self._motors_of_body[k]
                 not_yet = motors[np.isnan(frozen[motors])]
@@ -110,3 +120,4 @@ class ImpactMonitor(LeafSystem):
         discrete_state.get_mutable_vector(self._frozen_index).SetFromVector(frozen)
         discrete_state.get_mutable_vector(self._last_q_index).SetFromVector(q)
         discrete_state.get_mutable_vector(self._first_update_index).SetFromVector([0.0])
+        discrete_state.get_mutable_vector(self._was_free_index).SetFromVector(was_free)

@@ -1,0 +1,154 @@
+"""Fall detection (paper IV, step 1) and the fall direction of eq. (2)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from fall_diagram.robot import SOLE_FRAMES, Robot
+
+GRAVITY = 9.81
+# fall_state layout
+DETECTED, T_D, D_F = 0, 1, slice(2, 5)
+
+
+def _convex_hull_2d(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull of 2-D points (monotone chain)."""
+    pts = sorted(set(map(tuple, np.round(points, 12))))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def signed_distance_outside(polygon: np.ndarray, p: np.ndarray) -> float:
+    """Distance of p outside a CCW convex polygon (negative inside: minus the distance to
+    the nearest edge)."""
+    if len(polygon) < 3:
+        return float(np.min(np.linalg.norm(polygon - p, axis=1))) if len(polygon) else np.inf
+    worst = -np.inf
+    outside = 0.0
+    for i in range(len(polygon)):
+        a, b = polygon[i], polygon[(i + 1) % len(polygon)]
+        edge = b - a
+        n = np.array([edge[1], -edge[0]]) / np.linalg.norm(edge)  # outward for CCW
+        d = float(n @ (p - a))
+        worst = max(worst, d)
+        if d > 0:
+            # distance to the segment
+            s = np.clip((p - a) @ edge / (edge @ edge), 0.0, 1.0)
+            outside = max(outside, float(np.linalg.norm(p - (a + s * edge))))
+    return outside if worst > 0 else worst
+
+
+class FallDetector(LeafSystem):
+    """Detects the loss of balance and latches it; outputs the fall direction (eq. 2).
+
+    .. pydrake_system::
+
+        name: FallDetector
+        input_ports:
+        - state
+        - contact_forces
+        output_ports:
+        - fall_state
+
+    Every ``period``: a fall is detected when (a) the instantaneous capture point
+    xi = c + cdot / omega0 (omega0 = sqrt(g / z_c)) leaves the support polygon of the
+    soles in contact by more than ``capture_point_margin``, or (b) the torso tilts more
+    than ``tilt_threshold`` from vertical, or (c) the waist's angular speed exceeds
+    ``angular_velocity_threshold``, with at least one sole touching (a robot in free fall,
+    as in the drop test, is not "losing balance"). Detection latches at t_d.
+    ``fall_state`` = [detected, t_d, d_f (3)]: d_f is eq. (2), the horizontal direction of
+    the projected CoM's displacement since t_d, once it exceeds
+    ``direction_min_displacement``; before, the direction of the capture point from the
+    support polygon's centre.
+    """
+
+    def __init__(self, robot: Robot, config, period: float, floor_height: float = 0.0,
+                 contact_threshold: float = 5.0):
+        super().__init__()
+        self._robot = robot
+        self._config = config
+        self._floor = floor_height
+        self._threshold = contact_threshold
+        self._context = robot.plant.CreateDefaultContext()
+        nx = robot.plant.num_positions() + robot.plant.num_velocities()
+        self._state_port = self.DeclareVectorInputPort("state", nx)
+        self._forces_port = self.DeclareVectorInputPort(
+            "contact_forces", len(robot.impact_bodies) + 1
+        )
+        # [detected, t_d, d_f(3)] then [com_xy at t_d (2)]
+        self._fall_index = self.DeclareDiscreteState(np.array([0, -1, 0, 0, 0], float))
+        self._com_td_index = self.DeclareDiscreteState(np.zeros(2))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareStateOutputPort("fall_state", self._fall_index)
+        names = [b.name for b in robot.impact_bodies]
+        self._soles = [(names.index(s), robot.contact_spheres.get(s, [])) for s in SOLE_FRAMES]
+
+    def support_polygon(self, context_plant, forces) -> np.ndarray:
+        points = []
+        for k, spheres in self._soles:
+            if forces[k] <= self._threshold:
+                continue
+            X_WS = self._robot.body(self._robot.impact_bodies[k].body).EvalPoseInWorld(
+                context_plant)
+            points += [(X_WS @ s.p_BS)[:2] for s in spheres]
+        return _convex_hull_2d(np.array(points)) if points else np.zeros((0, 2))
+
+    def evaluate(self, x: np.ndarray, forces: np.ndarray):
+        """(fallen?, capture point, support polygon, tilt, angular speed) for a state."""
+        plant, ctx, robot = self._robot.plant, self._context, self._robot
+        plant.SetPositionsAndVelocities(ctx, x)
+        com = plant.CalcCenterOfMassPositionInWorld(ctx)
+        comdot = plant.CalcCenterOfMassTranslationalVelocityInWorld(ctx)
+        z = max(com[2] - self._floor, 0.05)
+        xi = com[:2] + comdot[:2] / np.sqrt(GRAVITY / z)
+        polygon = self.support_polygon(ctx, forces)
+        R_WT = robot.body("torso").EvalPoseInWorld(ctx).rotation().matrix()
+        tilt = float(np.arccos(np.clip(R_WT[2, 2], -1.0, 1.0)))
+        w = np.linalg.norm(robot.root.EvalSpatialVelocityInWorld(ctx).rotational())
+        c = self._config
+        supported = len(polygon) > 0
+        fallen = supported and (
+            signed_distance_outside(polygon, xi) > c.capture_point_margin
+            or tilt > c.tilt_threshold or w > c.angular_velocity_threshold
+        )
+        return fallen, com, xi, polygon, tilt, w
+
+    def _update(self, context, discrete_state) -> None:
+        if not self._config.enabled:
+            return
+        fall = context.get_discrete_state(self._fall_index).get_value().copy()
+        com_td = context.get_discrete_state(self._com_td_index).get_value().copy()
+        x = self._state_port.Eval(context)
+        forces = self._forces_port.Eval(context)
+        if fall[DETECTED] < 0.5:
+            fallen, com, xi, polygon, _, _ = self.evaluate(x, forces)
+            if not fallen:
+                return
+            fall[DETECTED], fall[T_D] = 1.0, context.get_time()
+            com_td = com[:2].copy()
+            centre = polygon.mean(axis=0) if len(polygon) else com[:2]
+            d = xi - centre
+            fall[D_F] = np.r_[d / max(np.linalg.norm(d), 1e-9), 0.0]
+        else:
+            self._robot.plant.SetPositionsAndVelocities(self._context, x)
+            com = self._robot.plant.CalcCenterOfMassPositionInWorld(self._context)
+            d = com[:2] - com_td  # eq. (2)
+            if np.linalg.norm(d) > self._config.direction_min_displacement:
+                fall[D_F] = np.r_[d / np.linalg.norm(d), 0.0]
+        discrete_state.get_mutable_vector(self._fall_index).SetFromVector(fall)
+        discrete_state.get_mutable_vector(self._com_td_index).SetFromVector(com_td)

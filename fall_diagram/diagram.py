@@ -188,16 +188,32 @@ def stiff_gains(robot: Robot, scenario: Scenario) -> tuple[np.ndarray, np.ndarra
     return kp, kd
 
 
-def _make_controller(robot: Robot, scenario: Scenario, method: str, q_init: np.ndarray):
+def _make_reshaper(robot: Robot, scenario: Scenario, q_init: np.ndarray, surfaces):
+    """The pre-impact stage, when the scenario detects falls and reshapes."""
+    from fall_diagram.reshaping import Reshaper
+    from fall_diagram.systems.adaptive_controller import body_contact_points
+
+    c = scenario.controller
+    if not (scenario.fall_detection.enabled and c.reshaping.enabled):
+        return None
+    soles = {k: body_contact_points(robot, k) for k, b in enumerate(robot.impact_bodies)
+             if b.name.endswith("sole")}
+    return Reshaper(robot, c.reshaping, q_init, c.control_period, soles, surfaces,
+                    c.impact_force_threshold)
+
+
+def _make_controller(robot: Robot, scenario: Scenario, method: str, q_init: np.ndarray,
+                     reshaper=None):
     c = scenario.controller
     kp, kd = stiff_gains(robot, scenario)
     step = scenario.plant.time_step if c.impact_triggered_tick else None
     if method == "stiff":
-        return BaselineGainController(robot, q_init, kp, kd, kp, kd, "all", c.control_period)
+        return BaselineGainController(robot, q_init, kp, kd, kp, kd, "all", c.control_period,
+                                      None, reshaper)
     if method == "zero":
         zeros = np.zeros(robot.nu)
         return BaselineGainController(
-            robot, q_init, kp, kd, zeros, zeros, c.zero.scope, c.control_period, step
+            robot, q_init, kp, kd, zeros, zeros, c.zero.scope, c.control_period, step, reshaper
         )
     if method == "oneshot":
         o = c.oneshot
@@ -207,12 +223,12 @@ def _make_controller(robot: Robot, scenario: Scenario, method: str, q_init: np.n
         except KeyError as e:
             raise ScenarioError(f"scenario '{scenario.name}': {e.args[0]}") from None
         return BaselineGainController(
-            robot, q_init, kp, kd, kp_low, kd_low, o.scope, c.control_period, step
+            robot, q_init, kp, kd, kp_low, kd_low, o.scope, c.control_period, step, reshaper
         )
     if method == "adaptive":
         from fall_diagram.systems.adaptive_controller import AdaptiveGainController
 
-        return AdaptiveGainController(robot, q_init, kp, kd, c, scenario)
+        return AdaptiveGainController(robot, q_init, kp, kd, c, scenario, reshaper)
     raise ScenarioError(f"unknown method '{method}'")
 
 
@@ -244,8 +260,9 @@ def MakeFallDiagram(
         ImpactMonitor(robot, scenario.controller.impact_force_threshold, dt,
                       scene_graph.model_inspector()),
     )
+    reshaper = _make_reshaper(robot, scenario, q_init, surfaces)
     controller = builder.AddNamedSystem(
-        "controller", _make_controller(robot, scenario, method, q_init)
+        "controller", _make_controller(robot, scenario, method, q_init, reshaper)
     )
     state = plant.get_state_output_port(model_instance)
     builder.Connect(state, pd.GetInputPort("state"))
@@ -275,8 +292,21 @@ def MakeFallDiagram(
     )
     builder.Connect(state, detector.GetInputPort("state"))
     builder.Connect(monitor.GetOutputPort("contact_forces"), detector.GetInputPort("contact_forces"))
+    landing = None
     if controller.HasInputPort("fall_state"):
+        from fall_diagram.arm_workspace import load_arm_workspace
+        from fall_diagram.landing import DEFAULT_FRAMES
+        from fall_diagram.systems.landing_search import LandingPointSearch
+
+        landing = builder.AddNamedSystem("landing_search", LandingPointSearch(
+            plant, surfaces, load_arm_workspace(), front=scenario.controller.reshaping.front,
+            model_instance=model_instance, ground_height=scenario.environment.floor_height,
+            frame_names={k: robot.model_name(v) for k, v in DEFAULT_FRAMES.items()}))
+        builder.Connect(state, landing.GetInputPort("state"))
+        builder.Connect(detector.GetOutputPort("fall_state"), landing.GetInputPort("fall_state"))
         builder.Connect(detector.GetOutputPort("fall_state"), controller.GetInputPort("fall_state"))
+        builder.Connect(landing.GetOutputPort("landing_plan"),
+                        controller.GetInputPort("landing_plan"))
 
     imu = builder.AddNamedSystem(
         "waist_imu",
@@ -308,6 +338,14 @@ def MakeFallDiagram(
     log("contact_forces", monitor.GetOutputPort("contact_forces"))
     log("impact_times", monitor.GetOutputPort("impact_times"))
     log("fall_state", detector.GetOutputPort("fall_state"))
+    period = scenario.controller.control_period
+    if landing is not None:  # the plan is computed on demand: log it at the control rate
+        sink = LogVectorOutput(landing.GetOutputPort("landing_vector"), builder, period)
+        sink.set_name("log_landing")
+        loggers["landing"] = sink
+        sink = LogVectorOutput(controller.GetOutputPort("preimpact_status"), builder, dt)
+        sink.set_name("log_preimpact_status")
+        loggers["preimpact_status"] = sink
     if controller.HasOutputPort("qp_status"):
         # at the plant step: impact-triggered ticks fall between control periods
         sink = LogVectorOutput(controller.GetOutputPort("qp_status"), builder, dt)

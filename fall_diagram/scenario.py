@@ -23,6 +23,7 @@ from pydrake.common.yaml import yaml_load, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from fall_diagram.gain_qp import GainQpConfig
+from fall_diagram.reshaping import ReshapingConfig
 
 METHODS = ("stiff", "oneshot", "zero", "adaptive")
 
@@ -179,6 +180,9 @@ class ControllerConfig:
     stiff: GainTable = dc.field(default_factory=GainTable)
     oneshot: OneshotConfig = dc.field(default_factory=OneshotConfig)
     zero: ZeroConfig = dc.field(default_factory=ZeroConfig)
+    # The pre-impact stage (paper IV-C): reshaping tasks in the whole-body QP, for every
+    # method, from the detected fall until each chain's impact.
+    reshaping: ReshapingConfig = dc.field(default_factory=ReshapingConfig)
     # The adaptive-gains QP (paper section V); its control_period is this control_period.
     # solver "auto": DAQP where Drake has it (>= 1.52), else Clarabel (docs/performance.md).
     adaptive: GainQpConfig = dc.field(default_factory=lambda: GainQpConfig(solver="auto"))

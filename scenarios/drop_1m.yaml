@@ -24,6 +24,8 @@ drop_1m:
   controller:
     method: stiff
     control_period: 0.005
+  fall_detection:
+    enabled: false            # section VI's drop tests the post-impact stage alone
   recording:
     enabled: true
     frames_per_second: 60

@@ -22,6 +22,7 @@ drop:
                        R_SHOULDER_R: -0.15, L_SHOULDER_R: 0.15,
                        R_ELBOW_P: -0.30, L_ELBOW_P: -0.30}}
   recording: {{enabled: false}}
+  fall_detection: {{enabled: false}}
 """
 
 

@@ -29,6 +29,19 @@ STATUS_FIELDS = (
 STATUS = {name: i for i, name in enumerate(STATUS_FIELDS)}
 
 
+def body_contact_points(robot: Robot, k: int) -> list[ContactPoint]:
+    """Predefined contact points of impact body k, in its frame: the bottom of each sole
+    corner sphere (the sole plane), the centre of a knee or hand pad sphere."""
+    spec = robot.impact_bodies[k]
+    points = []
+    for sphere in robot.contact_spheres.get(spec.name, []):
+        p = np.array(sphere.p_BS, dtype=float)
+        if spec.name.endswith("sole"):
+            p = p - np.array([0.0, 0.0, sphere.radius])
+        points.append(ContactPoint(body_name=robot.model_name(spec.body), p_BC=p.tolist()))
+    return points
+
+
 class AdaptiveGainController(GainController):
     """``GainController`` whose gains on the impacted chains come from the gain QP.
 
@@ -57,10 +70,11 @@ class AdaptiveGainController(GainController):
     the stiff gains for a motor that has none yet, and is counted in ``qp_status``.
     """
 
-    def __init__(self, robot: Robot, q_init, kp_stiff, kd_stiff, controller_config, scenario):
+    def __init__(self, robot: Robot, q_init, kp_stiff, kd_stiff, controller_config, scenario,
+                 reshaper=None):
         step = scenario.plant.time_step if controller_config.impact_triggered_tick else None
         super().__init__(robot, q_init, kp_stiff, kd_stiff, controller_config.control_period,
-                         step)
+                         step, reshaper)
         self._qp_config = dc.replace(
             controller_config.adaptive, control_period=controller_config.control_period
         )
@@ -73,9 +87,6 @@ class AdaptiveGainController(GainController):
         self.k_max = controller_config.adaptive_k_max_stiff_ratio * self.kp_stiff
         self.b_max = (controller_config.adaptive_b_max_stability_ratio * 2.0 * drive_inertia
                       / scenario.plant.time_step)
-        self.contact_forces_port = self.DeclareVectorInputPort(
-            "contact_forces", len(robot.impact_bodies) + 1
-        )
         self._status_index = self.DeclareDiscreteState(
             np.array([0, -1, 0, 0, 0, 0, 0, 0, 0, -1, 0, 0], dtype=float)
         )
@@ -84,25 +95,12 @@ class AdaptiveGainController(GainController):
         self.DeclareStateOutputPort("qp_status", self._status_index)
         self._plant_context = robot.plant.CreateDefaultContext()
         self._qps: dict[tuple[int, ...], GainQp] = {}  # one QP per selected set S
-        self._contact_points = [self._body_contact_points(k)
+        self._contact_points = [body_contact_points(robot, k)
                                 for k in range(len(robot.impact_bodies))]
         self._inject_failure_after: float | None = None
         self._com_task = controller_config.adaptive_com_task
 
     # --- helpers -----------------------------------------------------------------------
-    def _body_contact_points(self, k: int) -> list[ContactPoint]:
-        """Predefined contact points of impact body k, in its frame: the bottom of each sole
-        corner sphere (the sole plane), the centre of a knee or hand pad sphere."""
-        robot = self.robot
-        spec = robot.impact_bodies[k]
-        points = []
-        for sphere in robot.contact_spheres.get(spec.name, []):
-            p = np.array(sphere.p_BS, dtype=float)
-            if spec.name.endswith("sole"):
-                p = p - np.array([0.0, 0.0, sphere.radius])
-            points.append(ContactPoint(body_name=robot.model_name(spec.body), p_BC=p.tolist()))
-        return points
-
     def _qp_for(self, selected: tuple[int, ...]) -> GainQp:
         qp = self._qps.get(selected)
         if qp is None:
@@ -123,7 +121,7 @@ class AdaptiveGainController(GainController):
         status = context.get_discrete_state(self._status_index).get_value().copy()
         touched = np.flatnonzero(impact_times >= 0)
         q_ref = self.reference(q_frozen)
-        v_ref = np.zeros(robot.nu)
+        v_ref = self.velocity_reference(q_frozen)
         kp, kd = self.kp_stiff.copy(), self.kd_stiff.copy()
         if len(touched) == 0:
             return q_ref, v_ref, kp, kd

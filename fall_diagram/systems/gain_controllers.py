@@ -37,7 +37,8 @@ class GainController(LeafSystem):
     """
 
     def __init__(self, robot: Robot, q_init: np.ndarray, kp_stiff: np.ndarray,
-                 kd_stiff: np.ndarray, period: float, impact_tick_step: float | None = None):
+                 kd_stiff: np.ndarray, period: float, impact_tick_step: float | None = None,
+                 reshaper=None):
         super().__init__()
         self.robot = robot
         nu = robot.nu
@@ -51,6 +52,26 @@ class GainController(LeafSystem):
             "impact_times", len(robot.impact_bodies)
         )
         self.q_frozen_port = self.DeclareVectorInputPort("q_frozen", nu)
+        self.contact_forces_port = self.DeclareVectorInputPort(
+            "contact_forces", len(robot.impact_bodies) + 1
+        )
+        # The pre-impact stage (paper IV-C): from the detected fall on, the references of the
+        # motors that have not touched yet follow the reshaping QP.
+        self.reshaper = reshaper
+        self._nominal = (self.q_init, np.zeros(nu))
+        if reshaper is not None:
+            from pydrake.common.value import Value
+
+            from fall_diagram.landing import LandingPlan
+
+            self.fall_state_port = self.DeclareVectorInputPort("fall_state", 5)
+            self.landing_plan_port = self.DeclareAbstractInputPort(
+                "landing_plan", Value[object](LandingPlan.invalid()))
+            # [ticks, failures, last success (1/0/-1 idle), tick_ms, limits relaxed count]
+            self._pre_index = self.DeclareDiscreteState(np.array([0, 0, -1, 0, 0], float))
+            self._ref_index = self.DeclareDiscreteState(np.concatenate([self.q_init,
+                                                                        np.zeros(nu)]))
+            self.DeclareStateOutputPort("preimpact_status", self._pre_index)
         self._q_ref_index = self.DeclareDiscreteState(self.q_init)
         self._v_ref_index = self.DeclareDiscreteState(np.zeros(nu))
         self._kp_index = self.DeclareDiscreteState(self.kp_stiff)
@@ -66,8 +87,41 @@ class GainController(LeafSystem):
         self.DeclareStateOutputPort("kd", self._kd_index)
 
     def reference(self, q_frozen: np.ndarray) -> np.ndarray:
-        """q_ref: the frozen pre-impact posture where a chain touched, else the initial one."""
-        return np.where(np.isnan(q_frozen), self.q_init, q_frozen)
+        """q_ref: the frozen pre-impact posture where a chain touched, else the nominal one
+        (the initial posture, or the reshaping stage's reference while falling)."""
+        return np.where(np.isnan(q_frozen), self._nominal[0], q_frozen)
+
+    def velocity_reference(self, q_frozen: np.ndarray) -> np.ndarray:
+        """v_ref: 0 where a chain touched (paper V), else the nominal one."""
+        return np.where(np.isnan(q_frozen), self._nominal[1], 0.0)
+
+    def _reshape(self, context, discrete_state, x, impact_times) -> None:
+        """One tick of the pre-impact stage: sets self._nominal for this tick."""
+        if self.reshaper is None:
+            return
+        fall = self.fall_state_port.Eval(context)
+        ref = context.get_discrete_state(self._ref_index).get_value()
+        nu = self.robot.nu
+        self._nominal = (ref[:nu].copy(), ref[nu:].copy())
+        if fall[0] < 0.5 or not self.reshaper.config.enabled:
+            return
+        plan = self.landing_plan_port.Eval(context)
+        forces = self.contact_forces_port.Eval(context)
+        soles = [k for k, b in enumerate(self.robot.impact_bodies)
+                 if b.name.endswith("sole") and forces[k] > self.reshaper.contact_threshold]
+        result, sol = self.reshaper.step(x, fall[2:5], plan, soles)
+        pre = context.get_discrete_state(self._pre_index).get_value().copy()
+        pre[0] += 1
+        pre[2] = 1.0 if result is not None else 0.0
+        pre[3] = sol.total_time * 1e3
+        if result is None:
+            pre[1] += 1  # failed: hold the last references
+        else:
+            self._nominal = result
+            pre[4] += 1 if getattr(sol, "limits_relaxed", False) else 0
+        discrete_state.get_mutable_vector(self._pre_index).SetFromVector(pre)
+        discrete_state.get_mutable_vector(self._ref_index).SetFromVector(
+            np.concatenate(self._nominal))
 
     def compute(self, context, x, impact_times, q_frozen):
         raise NotImplementedError
@@ -80,12 +134,10 @@ class GainController(LeafSystem):
         if step_number % self._ticks_per_period != 0 and n_touched == n_seen:
             return  # not a control tick: hold the outputs
         discrete_state.get_mutable_vector(self._seen_index).SetFromVector([n_touched])
-        q_ref, v_ref, kp, kd = self.compute(
-            context,
-            self.state_port.Eval(context),
-            impact_times,
-            self.q_frozen_port.Eval(context),
-        )
+        x = self.state_port.Eval(context)
+        self._reshape(context, discrete_state, x, impact_times)
+        q_ref, v_ref, kp, kd = self.compute(context, x, impact_times,
+                                            self.q_frozen_port.Eval(context))
         discrete_state.get_mutable_vector(self._q_ref_index).SetFromVector(q_ref)
         discrete_state.get_mutable_vector(self._v_ref_index).SetFromVector(v_ref)
         discrete_state.get_mutable_vector(self._kp_index).SetFromVector(kp)
@@ -102,8 +154,9 @@ class BaselineGainController(GainController):
     """
 
     def __init__(self, robot: Robot, q_init, kp_stiff, kd_stiff, kp_low, kd_low,
-                 scope: str, period: float, impact_tick_step: float | None = None):
-        super().__init__(robot, q_init, kp_stiff, kd_stiff, period, impact_tick_step)
+                 scope: str, period: float, impact_tick_step: float | None = None,
+                 reshaper=None):
+        super().__init__(robot, q_init, kp_stiff, kd_stiff, period, impact_tick_step, reshaper)
         if scope not in ("all", "chains"):
             raise ValueError(f"scope must be 'all' or 'chains', not '{scope}'")
         self.kp_low = np.asarray(kp_low, dtype=float).copy()
@@ -126,4 +179,4 @@ class BaselineGainController(GainController):
         mask = self.compliant_motors(impact_times)
         kp = np.where(mask, self.kp_low, self.kp_stiff)
         kd = np.where(mask, self.kd_low, self.kd_stiff)
-        return self.reference(q_frozen), np.zeros(self.robot.nu), kp, kd
+        return self.reference(q_frozen), self.velocity_reference(q_frozen), kp, kd

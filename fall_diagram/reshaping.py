@@ -1,0 +1,148 @@
+"""The pre-impact stage (paper IV-C): reshaping tasks in the whole-body QP, integrated into
+the references that the stiff PD tracks.
+
+From the fall's detection on, every control tick: the landing plan's BIPs, the fall
+direction and the robot's state give the task targets (vector orientation of the torso,
+hands' positions in their surfaces' frames, relative distance of the two hands to their
+surfaces, bent-knee posture, optionally the CoM); the pre-impact QP returns joint
+accelerations; they are integrated over one control period from the measured state into
+q_ref, v_ref for the motors that have not touched yet.
+"""
+
+import dataclasses as dc
+from typing import Optional
+
+import numpy as np
+
+from fall_diagram.gain_qp import ContactPoint
+from fall_diagram.preimpact_qp import PreImpactQp, PreImpactQpConfig
+from fall_diagram.tasks import (
+    PostureTask,
+    RelativeDistanceTask,
+    Surface as TaskSurface,
+    SurfacePositionTask,
+    VectorOrientationTask,
+    vector_orientation_targets,
+)
+
+HANDS = ("r_hand", "l_hand")
+
+
+@dc.dataclass
+class ReshapingConfig:
+    # Run the pre-impact stage after a detected fall (all methods: it precedes the gains).
+    enabled: bool = True
+    # Fall type: None = the nearer of front and back (paper IV-C.1, Fig. 3); True = front;
+    # False = back.
+    front: Optional[bool] = None
+    # Vector orientation task (eqs. 3-5): torso lateral axis _|_ fall direction.
+    orientation_weight: float = 10.0
+    orientation_kp: float = 40.0
+    # Hands' positions in their surfaces' frames, x and y (IV-C.3), towards the BIPs.
+    hand_position_weight: float = 10.0
+    hand_position_kp: float = 40.0
+    # Relative distance of the two hands to their surfaces (eqs. 6-9): equal, so that they
+    # touch together.
+    relative_distance_weight: float = 5.0
+    relative_distance_kp: float = 40.0
+    # Posture task: bend the knees (lower the CoM, avoid the singular straight-leg falls of
+    # the paper's ref. [1]); other joints towards their initial posture.
+    posture_weight: float = 1.0
+    posture_kp: float = 20.0
+    # Knee flexion target (rad) during the fall; hips and ankles take half of it each.
+    knee_bend: float = 0.9
+    # The pre-impact whole-body QP (docs/tasks.md); its control_period is the controller's.
+    qp: PreImpactQpConfig = dc.field(default_factory=PreImpactQpConfig)
+
+
+class Reshaper:
+    """Owns the tasks and the PreImpactQp; one `step` per control tick while falling."""
+
+    def __init__(self, robot, config: ReshapingConfig, q_init: np.ndarray, period: float,
+                 sole_points: dict[int, list[ContactPoint]], surfaces: list,
+                 contact_threshold: float):
+        self.robot = robot
+        self.surfaces = list(surfaces)
+        self.contact_threshold = float(contact_threshold)
+        self.config = config
+        self.period = period
+        self.sole_points = sole_points  # impact body number -> its contact points
+        plant = robot.plant
+        qp_config = dc.replace(config.qp, control_period=period)
+        self.qp = PreImpactQp(plant, qp_config)
+        self.context = plant.CreateDefaultContext()
+        c = config
+        q_post = np.array(q_init, dtype=float)
+        for side in ("R", "L"):
+            for joint, share in (("KNEE_P", 1.0), ("HIP_P", -0.5), ("ANKLE_P", -0.5)):
+                i = robot.motor(f"{side}_{joint}")
+                q_post[i] = np.clip(share * c.knee_bend, robot.lower[i] + 0.05,
+                                    robot.upper[i] - 0.05)
+        self.q_posture = q_post
+        posture_by_joint = {robot.model_name(m): q for m, q in zip(robot.motors, q_post)}
+        self.posture = PostureTask(posture_by_joint, name="posture",
+                                   weight=c.posture_weight, kp=c.posture_kp)
+        torso = robot.frame("torso")
+        self.orientation = VectorOrientationTask(
+            torso, [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], name="torso_orientation",
+            weight=c.orientation_weight, kp=c.orientation_kp)
+        floor = TaskSurface.from_point_normal([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+        self.hand_tasks = {
+            h: SurfacePositionTask(robot.frame(h), [0.0, 0.0, 0.0], floor, name=f"{h}_position",
+                                   weight=c.hand_position_weight, kp=c.hand_position_kp)
+            for h in HANDS
+        }
+        self.distance = RelativeDistanceTask(
+            robot.frame("r_hand"), [0.0, 0.0, 0.0], floor,
+            robot.frame("l_hand"), [0.0, 0.0, 0.0], floor, name="hands_relative_distance",
+            weight=c.relative_distance_weight, kp=c.relative_distance_kp)
+        self.ticks = 0
+        self.failures = 0
+
+    def tasks_for(self, x: np.ndarray, d_f: np.ndarray, plan) -> list:
+        """Task targets for this tick (IV-C) from the fall direction and the landing plan."""
+        R_WT = self.robot.frame("torso").CalcPoseInWorld(self.context).rotation()
+        front = self.config.front
+        if front is None and plan:
+            front = plan.front
+        u_B, u_target = vector_orientation_targets(d_f, R_WT, front)
+        self.orientation.set_targets(u_B, u_target)
+        tasks = [self.posture, self.orientation]
+        surfaces = {}
+        if plan:
+            for hand_plan in plan.hands.values():
+                if not hand_plan.found:
+                    continue
+                s = TaskSurface.from_point_normal(
+                    hand_plan.bip_W, self._surface_normal(plan, hand_plan))
+                task = self.hand_tasks[hand_plan.hand]
+                task.set_target(surface=s)
+                task.set_target_point_W(hand_plan.bip_W)
+                surfaces[hand_plan.hand] = s
+                tasks.append(task)
+            if len(surfaces) == 2:
+                self.distance.set_surfaces(surfaces["r_hand"], surfaces["l_hand"])
+                tasks.append(self.distance)
+        return tasks
+
+    def _surface_normal(self, plan, hand_plan) -> np.ndarray:
+        return np.asarray(self.surfaces[hand_plan.surface_index].normal_W, dtype=float)
+
+    def step(self, x: np.ndarray, d_f: np.ndarray, plan, soles_touching: list[int]):
+        """(q_ref, v_ref) per motor one control period ahead, and the QP solution."""
+        robot = self.robot
+        robot.plant.SetPositionsAndVelocities(self.context, x)
+        tasks = self.tasks_for(x, d_f, plan)
+        points = [p for k in soles_touching for p in self.sole_points.get(k, [])]
+        sol = self.qp.solve(self.context, points, tasks)
+        self.ticks += 1
+        q = robot.joint_positions(x)
+        v = robot.joint_velocities(x)
+        if not sol.success:
+            self.failures += 1
+            return None, sol
+        T = self.period
+        qdd = sol.qdd[robot.v_index]
+        q_ref = np.clip(q + v * T + 0.5 * qdd * T * T, robot.lower, robot.upper)
+        v_ref = v + qdd * T
+        return (q_ref, v_ref), sol

@@ -1,0 +1,13 @@
+# Pushed forward towards a wall 0.8 m ahead: the hands should meet the wall.
+fall_wall:
+  duration: 2.5
+  initial:
+    drop_height: 0.0
+    joint_positions: {R_HIP_P: -0.15, R_KNEE_P: 0.30, R_ANKLE_P: -0.15, L_HIP_P: -0.15, L_KNEE_P: 0.30, L_ANKLE_P: -0.15, R_SHOULDER_R: -0.15, L_SHOULDER_R: 0.15, R_ELBOW_P: -0.30, L_ELBOW_P: -0.30}
+  environment:
+    boxes:
+    - {name: wall, center: [0.85, 0.0, 1.0], size: [0.1, 3.0, 2.0], landing_faces: [back],
+       color: [0.7, 0.7, 0.75, 1.0]}
+  pushes:
+  - {body: torso, force: [250.0, 0.0, 0.0], point: [0.0, 0.0, 0.2], start: 0.3, duration: 0.2}
+  controller: {method: adaptive}

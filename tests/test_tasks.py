@@ -1,0 +1,274 @@
+"""Tests of fall_diagram.tasks: J and Jdot v of every task checked against finite differences
+on random HRP-4 configurations, plus the vector-orientation target selection (Fig. 3)."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.multibody.plant import MultibodyPlant
+
+from fall_diagram.robot import make_parser
+from fall_diagram.tasks import (
+    ComTask,
+    PostureTask,
+    RelativeDistanceTask,
+    Surface,
+    SurfacePositionTask,
+    Task,
+    TaskTerm,
+    VectorOrientationTask,
+    vector_orientation_candidates,
+    vector_orientation_targets,
+)
+
+HRP4_URL = "package://fall_diagram_models/hrp4/hrp4.urdf"
+# Finite-difference tolerance: |fd - analytic| <= FD_RTOL * max(|analytic|, FD_FLOOR)
+# (central differences with step FD_EPS: truncation ~eps^2, round-off ~1e-16/eps).
+FD_EPS = 1e-6
+FD_RTOL = 1e-5
+FD_FLOOR = 1e-2
+
+
+@pytest.fixture(scope="module")
+def hrp4():
+    plant = MultibodyPlant(0.0)
+    make_parser(plant).AddModelsFromUrl(HRP4_URL)
+    plant.Finalize()
+    return plant
+
+
+def random_state(plant, rng):
+    """Random unit-quaternion base pose, joints inside their limits, random velocities."""
+    q = np.zeros(plant.num_positions())
+    quat = rng.normal(size=4)
+    q[:4] = quat / np.linalg.norm(quat)
+    q[4:7] = rng.uniform(-1.0, 1.0, 3)
+    lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    j = np.isfinite(lo) & np.isfinite(hi)
+    q[j] = rng.uniform(lo[j], hi[j])
+    v = rng.normal(size=plant.num_velocities())
+    return q, v
+
+
+def _shifted(plant, ctx, q, dv, eps):
+    """q advanced by eps along the generalized velocity dv (quaternion renormalised)."""
+    plant.SetPositions(ctx, q)
+    qd = plant.MapVelocityToQDot(ctx, dv)
+    q2 = q + eps * qd
+    q2[:4] /= np.linalg.norm(q2[:4])
+    return q2
+
+
+def check_task_fd(plant, task, seeds=range(5)):
+    ctx = plant.CreateDefaultContext()
+    worst_J = worst_Jd = 0.0
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        q, v = random_state(plant, rng)
+        plant.SetPositions(ctx, q)
+        plant.SetVelocities(ctx, v)
+        term = task.evaluate(plant, ctx)
+        assert isinstance(term, TaskTerm)
+        m = task.dim
+        assert term.g.shape == (m,) and term.J.shape == (m, plant.num_velocities())
+        assert term.Jdot_v.shape == (m,) and term.g_dot.shape == (m,)
+        np.testing.assert_allclose(term.g_dot, term.J @ v, rtol=1e-12, atol=1e-12)
+        # J against central differences of g(q) along random velocity directions
+        for _ in range(3):
+            dv = rng.normal(size=plant.num_velocities())
+            gp = task.evaluate(plant, _set(plant, ctx, _shifted(plant, ctx, q, dv, FD_EPS),
+                                           v)).g
+            gm = task.evaluate(plant, _set(plant, ctx, _shifted(plant, ctx, q, dv, -FD_EPS),
+                                           v)).g
+            fd = (gp - gm) / (2 * FD_EPS)
+            an = term.J @ dv
+            err = np.linalg.norm(fd - an) / max(np.linalg.norm(an), FD_FLOOR)
+            worst_J = max(worst_J, err)
+        # Jdot v against central differences of J(q) v along v (v held constant)
+        tp = task.evaluate(plant, _set(plant, ctx, _shifted(plant, ctx, q, v, FD_EPS), v))
+        tm = task.evaluate(plant, _set(plant, ctx, _shifted(plant, ctx, q, v, -FD_EPS), v))
+        fd = (tp.J @ v - tm.J @ v) / (2 * FD_EPS)
+        err = np.linalg.norm(fd - term.Jdot_v) / max(np.linalg.norm(term.Jdot_v), FD_FLOOR)
+        worst_Jd = max(worst_Jd, err)
+    assert worst_J < FD_RTOL, f"{task.name}: J relative FD error {worst_J:.2e}"
+    assert worst_Jd < FD_RTOL, f"{task.name}: Jdot v relative FD error {worst_Jd:.2e}"
+    return worst_J, worst_Jd
+
+
+def _set(plant, ctx, q, v):
+    plant.SetPositions(ctx, q)
+    plant.SetVelocities(ctx, v)
+    return ctx
+
+
+def _tilted_surface():
+    R = RotationMatrix(RollPitchYaw(0.3, -0.2, 0.5)).matrix()
+    return Surface.from_rotation([0.4, -0.1, 0.2], R)
+
+
+# --------------------------------------------------------------------------------------
+# Finite differences
+# --------------------------------------------------------------------------------------
+
+
+def test_vector_orientation_fd(hrp4):
+    task = VectorOrientationTask("torso", [0, 1, 0], [0.3, -0.8, 0.1])
+    check_task_fd(hrp4, task)
+    # another body and a non-axis body vector
+    check_task_fd(hrp4, VectorOrientationTask("r_hand", [0.2, 0.5, -0.7], [0, 0, -1]))
+
+
+def test_relative_distance_fd(hrp4):
+    floor = Surface.from_point_normal([0, 0, 0], [0, 0, 1])
+    task = RelativeDistanceTask("r_hand", [0.01, 0.0, -0.02], floor,
+                                "l_knee", [0.0, 0.03, 0.0], _tilted_surface(),
+                                radius1=0.045, radius2=0.05)
+    check_task_fd(hrp4, task)
+
+
+def test_surface_position_fd(hrp4):
+    task = SurfacePositionTask("l_hand", [0.0, 0.02, -0.01], _tilted_surface(),
+                               target_xy=[0.1, -0.2])
+    check_task_fd(hrp4, task)
+
+
+def test_posture_fd(hrp4):
+    na = hrp4.num_actuators()
+    rng = np.random.default_rng(3)
+    task = PostureTask(rng.uniform(-0.3, 0.3, na), joint_weights=rng.uniform(0.5, 2, na))
+    check_task_fd(hrp4, task)
+    task2 = PostureTask({"R_KNEE_P": 0.8, "L_KNEE_P": 0.8}, joint_weights={"R_KNEE_P": 2.0})
+    check_task_fd(hrp4, task2)
+    np.testing.assert_allclose(task2.row_weight_vector(), [2.0, 1.0])
+
+
+def test_com_fd(hrp4):
+    check_task_fd(hrp4, ComTask([0.1, 0.0, 0.6]))
+    check_task_fd(hrp4, ComTask([0.1, 0.0, 0.6], axes=(0, 1), model_instances=["hrp4"]))
+
+
+# --------------------------------------------------------------------------------------
+# Values and conventions
+# --------------------------------------------------------------------------------------
+
+
+def test_values_at_default_state(hrp4):
+    ctx = hrp4.CreateDefaultContext()
+    W = hrp4.world_frame()
+    # vector orientation: g = u* - R u_B (paper eq. 3)
+    vo = VectorOrientationTask("torso", [0, 1, 0], [1, 0, 0])
+    t = vo.evaluate(hrp4, ctx)
+    np.testing.assert_allclose(t.g, [1, -1, 0], atol=1e-12)
+    # relative distance: normal distances minus radii
+    floor = Surface.from_point_normal([0, 0, 0], [0, 0, 1])
+    wall = Surface.from_point_normal([1.0, 0, 0], [-1, 0, 0])
+    rd = RelativeDistanceTask("r_hand", [0, 0, 0], floor, "l_hand", [0, 0, 0], wall,
+                              radius1=0.04, radius2=0.0)
+    p1 = hrp4.GetFrameByName("r_hand").CalcPoseInWorld(ctx).translation()
+    p2 = hrp4.GetFrameByName("l_hand").CalcPoseInWorld(ctx).translation()
+    d1, d2 = rd.distances(hrp4, ctx)
+    assert d1 == pytest.approx(p1[2] - 0.04)
+    assert d2 == pytest.approx(1.0 - p2[0])
+    assert rd.evaluate(hrp4, ctx).g[0] == pytest.approx(d1 - d2)
+    # surface position: x, y in the surface frame
+    sp = SurfacePositionTask("r_hand", [0, 0, 0], wall, target_xy=[0, 0])
+    R = wall.R_WS
+    np.testing.assert_allclose(sp.evaluate(hrp4, ctx).g, (R.T @ (p1 - wall.origin_W))[:2])
+    sp.set_target_point_W(p1)
+    np.testing.assert_allclose(sp.evaluate(hrp4, ctx).g, [0, 0], atol=1e-12)
+    # CoM
+    com = ComTask([0, 0, 0], axes=(2,))
+    c = hrp4.CalcCenterOfMassPositionInWorld(ctx)
+    np.testing.assert_allclose(com.evaluate(hrp4, ctx).g, [c[2]])
+    del W
+
+
+def test_desired_acceleration_and_cost():
+    class Dummy(Task):
+        @property
+        def dim(self):
+            return 2
+
+    task = Dummy(weight=3.0, kp=16.0, row_weights=[1.0, 0.5])
+    assert task.kv == pytest.approx(8.0)  # critical damping by default
+    term = TaskTerm(g=np.array([1.0, -2.0]), J=np.eye(2), Jdot_v=np.array([0.5, 0.0]),
+                    g_dot=np.array([0.1, 0.2]))
+    des = task.desired_acceleration(term)
+    np.testing.assert_allclose(des, -16.0 * term.g - 8.0 * term.g_dot)
+    # eq. (1): the cost vanishes when J qdd + Jdot v = -kp g - kv gdot
+    qdd = des - term.Jdot_v
+    assert task.cost(term, qdd) == pytest.approx(0.0, abs=1e-12)
+    assert task.cost(term, qdd + [1.0, 1.0]) == pytest.approx(3.0 * (1.0 + 0.5))
+    task.kv = 1.0
+    assert task.kv == 1.0
+    with pytest.raises(ValueError):
+        Dummy(weight=-1)
+
+
+def test_posture_set_target_keeps_joints(hrp4):
+    task = PostureTask({"R_KNEE_P": 0.5, "L_KNEE_P": 0.4})
+    task.set_target({"L_KNEE_P": 0.1, "R_KNEE_P": 0.2})
+    np.testing.assert_allclose(task.q_target, [0.2, 0.1])
+    with pytest.raises(ValueError):
+        task.set_target({"R_KNEE_P": 0.5})
+    with pytest.raises(ValueError):
+        task.set_target([0.1, 0.2])
+
+
+# --------------------------------------------------------------------------------------
+# Vector orientation targets (Fig. 3)
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7, -2.0, math.pi])
+def test_vector_orientation_targets(yaw):
+    d_f = np.array([math.cos(0.3), math.sin(0.3), -0.2])  # fall direction, not horizontal
+    R = RotationMatrix(RollPitchYaw(0.1, 0.2, yaw))
+    cands = vector_orientation_candidates(d_f, R)
+    assert len(cands) == 4
+    for u_B, u_t, _ in cands:
+        assert abs(u_B @ [1, 0, 0]) < 1e-12 and abs(u_B @ [0, 0, 1]) < 1e-12  # lateral
+        assert abs(np.linalg.norm(u_t) - 1) < 1e-12
+        assert abs(u_t[2]) < 1e-12  # in the ground plane D_0
+        assert abs(u_t @ d_f) < 1e-12  # orthogonal to the fall direction
+    # front fall: the upright torso's front faces d_f  <=> y_T // up x d_f
+    u_B, u_t = vector_orientation_targets(d_f, R, front=True)
+    np.testing.assert_allclose(u_B, [0, 1, 0])
+    t = np.cross([0, 0, 1], d_f)
+    np.testing.assert_allclose(u_t, t / np.linalg.norm(t), atol=1e-12)
+    facing = RotationMatrix.MakeZRotation(0.3)  # torso x along d_f's heading
+    assert np.allclose(facing.matrix() @ u_B, u_t)
+    u_B2, u_t2 = vector_orientation_targets(d_f, R, front=False)
+    np.testing.assert_allclose(u_t2, -u_t)
+    assert np.allclose(RotationMatrix.MakeZRotation(0.3 + math.pi).matrix() @ u_B2, u_t2)
+    # nearer solution: front iff the torso's current lateral axis has a positive
+    # component on up x d_f
+    u_B3, u_t3 = vector_orientation_targets(d_f, R, front=None)
+    err = lambda ub, ut: np.linalg.norm(ut - R.matrix() @ ub)  # noqa: E731
+    assert err(u_B3, u_t3) <= min(err(ub, ut) for ub, ut, _ in cands) + 1e-12
+
+
+def test_vector_orientation_targets_vertical_fall_direction():
+    R = RotationMatrix.MakeZRotation(0.4)
+    u_B, u_t = vector_orientation_targets([0, 0, -1], R, front=True)
+    # keeps the current heading: the error is already zero
+    np.testing.assert_allclose(R.matrix() @ u_B, u_t, atol=1e-12)
+
+
+def test_vector_orientation_task_moves_toward_target(hrp4):
+    """Integrating the task's closed loop g_ddot = -kp g - kv gdot with a free base."""
+    ctx = hrp4.CreateDefaultContext()
+    task = VectorOrientationTask("torso", [0, 1, 0], [0.5, 0.8, 0.0], kp=20.0)
+    dt = 0.01
+    e0 = np.linalg.norm(task.evaluate(hrp4, ctx).g)
+    for _ in range(200):  # 2 s, kp = 20: e^-9 (1 + 9) ~ 1e-3
+        term = task.evaluate(hrp4, ctx)
+        qdd = np.linalg.lstsq(term.J, task.desired_acceleration(term) - term.Jdot_v,
+                              rcond=None)[0]
+        v = hrp4.GetVelocities(ctx) + dt * qdd
+        hrp4.SetVelocities(ctx, v)
+        q = hrp4.GetPositions(ctx) + dt * hrp4.MapVelocityToQDot(ctx, v)
+        q[:4] /= np.linalg.norm(q[:4])
+        hrp4.SetPositions(ctx, q)
+    assert np.linalg.norm(task.evaluate(hrp4, ctx).g) < 0.01 * e0

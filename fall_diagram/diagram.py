@@ -198,8 +198,9 @@ def _make_reshaper(robot: Robot, scenario: Scenario, q_init: np.ndarray, surface
         return None
     soles = {k: body_contact_points(robot, k) for k, b in enumerate(robot.impact_bodies)
              if b.name.endswith("sole")}
+    kp, kd = stiff_gains(robot, scenario)
     return Reshaper(robot, c.reshaping, q_init, c.control_period, soles, surfaces,
-                    c.impact_force_threshold)
+                    c.impact_force_threshold, kp, kd, scenario.environment.floor_height)
 
 
 def _make_controller(robot: Robot, scenario: Scenario, method: str, q_init: np.ndarray,

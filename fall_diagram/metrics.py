@@ -115,6 +115,20 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
         m["fall_detected"] = bool(fs[0] > 0.5)
         m["detection_time_s"] = float(fs[1]) if fs[0] > 0.5 else None
         m["fall_direction"] = [float(v) for v in fs[2:5]] if fs[0] > 0.5 else None
+    if "landing" in logs:
+        m.update(_landing_metrics(fall, logs, touched))
+    if "preimpact_status" in logs and len(logs["preimpact_status"]):
+        pre = logs["preimpact_status"][-1]
+        m["preimpact_qp_ticks"] = int(pre[0])
+        m["preimpact_qp_failures"] = int(pre[1])
+        m["preimpact_qp_limits_relaxed"] = int(pre[4])
+        ticks = logs["preimpact_status"][:, 0]
+        rows = np.flatnonzero(np.diff(np.concatenate([[0.0], ticks])) > 0)
+        ms = logs["preimpact_status"][rows, 3]
+        m["preimpact_qp_tick_ms_median"] = float(np.median(ms)) if len(ms) else None
+        m["preimpact_qp_tick_ms_p99"] = float(np.percentile(ms, 99)) if len(ms) else None
+    if touched:
+        m["impact_spread_s"] = float(max(touched.values()) - min(touched.values()))
     if "qp_status" in logs:
         m.update(fall.controller.status_metrics(logs))
 
@@ -128,3 +142,62 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     )
     m["control_period_s"] = scenario.controller.control_period
     return m
+
+
+HANDS = ("r_hand", "l_hand")
+HAND_FIELDS = 9  # fall_diagram.landing.HAND_VECTOR_FIELDS
+
+
+def _landing_metrics(fall, logs: dict, touched: dict) -> dict:
+    """The landing plan at the first impact, each hand's first contact vs its BIP, the
+    torso orientation error at the first impact (paper IV-B, IV-C)."""
+    out: dict = {}
+    t_plan, plans = logs["t_landing"], logs["landing"]
+    valid = np.flatnonzero(plans[:, 0] >= 0) if len(plans) else np.array([], int)
+    if len(valid) == 0:
+        out["landing_plan"] = None
+        return out
+    first_impact = min(touched.values()) if touched else t_plan[-1]
+    before = valid[t_plan[valid] <= first_impact]
+    k = before[-1] if len(before) else valid[0]
+    plan = {}
+    surfaces = fall.surfaces
+    for i, hand in enumerate(HANDS):
+        v = plans[k, HAND_FIELDS * i: HAND_FIELDS * (i + 1)]
+        if v[0] < 0:
+            continue
+        plan[hand] = {"surface": surfaces[int(v[0])].name, "mpip": v[1:4].tolist(),
+                      "bip": v[4:7].tolist(), "admissible": bool(v[7] > 0.5)}
+        out_front = bool(v[8] > 0.5)
+    out["landing_plan"] = {"time_s": float(t_plan[k]), "hands": plan,
+                           "front": out_front if plan else None}
+    robot, plant = fall.robot, fall.plant
+    t, x = logs["t"], logs["state"]
+    ctx = plant.CreateDefaultContext()
+    dist = {}
+    for hand, hp in plan.items():
+        if hand not in touched:
+            continue
+        j = min(int(np.searchsorted(t, touched[hand])), len(t) - 1)
+        plant.SetPositionsAndVelocities(ctx, robot.model_instance, x[j])
+        p = robot.frame(hand).CalcPoseInWorld(ctx).translation()
+        # the hand's pad centre, projected on the plane of its surface, vs the BIP
+        s = surfaces[[sf.name for sf in surfaces].index(hp["surface"])]
+        n = np.asarray(s.normal_W, dtype=float)
+        bip = np.asarray(hp["bip"])
+        d = p - bip
+        dist[hand] = float(np.linalg.norm(d - (d @ n) * n))
+    out["first_hand_contact_to_bip_m"] = dist
+    if touched:
+        j = min(int(np.searchsorted(t, min(touched.values()))), len(t) - 1)
+        plant.SetPositionsAndVelocities(ctx, robot.model_instance, x[j])
+        R = robot.frame("torso").CalcPoseInWorld(ctx).rotation().matrix()
+        d_f = logs["fall_state"][j, 2:5]
+        target = np.cross([0.0, 0.0, 1.0], d_f)
+        if np.linalg.norm(target) > 1e-9:
+            target /= np.linalg.norm(target)
+            front = out["landing_plan"]["front"]
+            target = target if (front is None or front) else -target
+            out["torso_orientation_error_at_impact_rad"] = float(
+                np.arccos(np.clip(R[:, 1] @ target, -1.0, 1.0)))
+    return out

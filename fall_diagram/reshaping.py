@@ -26,6 +26,8 @@ from fall_diagram.tasks import (
 )
 
 HANDS = ("r_hand", "l_hand")
+# A sole corner counts as touching when this close to the floor (m).
+CORNER_CONTACT_HEIGHT = 0.002
 
 
 @dc.dataclass
@@ -39,8 +41,8 @@ class ReshapingConfig:
     orientation_weight: float = 10.0
     orientation_kp: float = 40.0
     # Hands' positions in their surfaces' frames, x and y (IV-C.3), towards the BIPs.
-    hand_position_weight: float = 10.0
-    hand_position_kp: float = 40.0
+    hand_position_weight: float = 30.0
+    hand_position_kp: float = 100.0
     # Relative distance of the two hands to their surfaces (eqs. 6-9): equal, so that they
     # touch together.
     relative_distance_weight: float = 5.0
@@ -60,8 +62,12 @@ class Reshaper:
 
     def __init__(self, robot, config: ReshapingConfig, q_init: np.ndarray, period: float,
                  sole_points: dict[int, list[ContactPoint]], surfaces: list,
-                 contact_threshold: float):
+                 contact_threshold: float, kp: np.ndarray, kd: np.ndarray,
+                 floor_height: float = 0.0):
         self.robot = robot
+        self.kp = np.asarray(kp, dtype=float)
+        self.kd = np.asarray(kd, dtype=float)
+        self.floor_height = float(floor_height)
         self.surfaces = list(surfaces)
         self.contact_threshold = float(contact_threshold)
         self.config = config
@@ -128,12 +134,30 @@ class Reshaper:
     def _surface_normal(self, plan, hand_plan) -> np.ndarray:
         return np.asarray(self.surfaces[hand_plan.surface_index].normal_W, dtype=float)
 
+    def touching_points(self, soles_touching: list[int]) -> list[ContactPoint]:
+        """The sole corners of the touching soles that are on the floor now (a foot that
+        tips over its toes keeps only its toe corners: the QP must not hold the heels)."""
+        plant, ctx = self.robot.plant, self.context
+        points = []
+        for k in soles_touching:
+            for p in self.sole_points.get(k, []):
+                frame = plant.GetFrameByName(p.body_name, self.robot.model_instance)
+                p_W = frame.CalcPoseInWorld(ctx) @ np.asarray(p.p_BC)
+                if p_W[2] - self.floor_height < CORNER_CONTACT_HEIGHT:
+                    points.append(p)
+        return points
+
     def step(self, x: np.ndarray, d_f: np.ndarray, plan, soles_touching: list[int]):
-        """(q_ref, v_ref) per motor one control period ahead, and the QP solution."""
+        """(q_ref, v_ref) per motor for this tick, and the QP solution.
+
+        The references make the stiff PD give the QP's torque tau* at the tick:
+        v_ref = v + qdd T (the velocity one control period ahead) and
+        q_ref = q + (tau* - Kd (v_ref - v)) / Kp, so the PD's command starts inside the
+        QP's torque limits instead of saturating on a reference one period ahead."""
         robot = self.robot
         robot.plant.SetPositionsAndVelocities(self.context, x)
         tasks = self.tasks_for(x, d_f, plan)
-        points = [p for k in soles_touching for p in self.sole_points.get(k, [])]
+        points = self.touching_points(soles_touching)
         sol = self.qp.solve(self.context, points, tasks)
         self.ticks += 1
         q = robot.joint_positions(x)
@@ -143,6 +167,7 @@ class Reshaper:
             return None, sol
         T = self.period
         qdd = sol.qdd[robot.v_index]
-        q_ref = np.clip(q + v * T + 0.5 * qdd * T * T, robot.lower, robot.upper)
+        tau = sol.tau[robot.actuator_index]
         v_ref = v + qdd * T
+        q_ref = q + (tau - self.kd * (v_ref - v)) / np.maximum(self.kp, 1e-9)
         return (q_ref, v_ref), sol

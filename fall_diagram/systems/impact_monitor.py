@@ -33,7 +33,8 @@ class ImpactMonitor(LeafSystem):
     force on each impact body, then the total on all other robot bodies (N), for logging.
     """
 
-    def __init__(self, robot: Robot, force_threshold: float, period: float, inspector=None):
+    def __init__(self, robot: Robot, force_threshold: float, period: float, inspector=None,
+                 min_free_time: float = 0.05):
         super().__init__()
         self._robot = robot
         self._threshold = float(force_threshold)
@@ -48,9 +49,12 @@ class ImpactMonitor(LeafSystem):
         self._frozen_index = self.DeclareDiscreteState(np.full(robot.nu, np.nan))
         self._last_q_index = self.DeclareDiscreteState(np.zeros(robot.nu))
         self._first_update_index = self.DeclareDiscreteState(np.ones(1))
-        # 1 once the body has been out of contact: a body resting on the floor at the start
-        # (soles of a standing robot) has not impacted until it leaves and touches again
-        self._was_free_index = self.DeclareDiscreteState(np.zeros(nb))
+        # time since which the body is out of contact (-1: touching, or resting since the
+        # start): a body impacts when it touches after min_free_time out of contact, so the
+        # soles of a standing robot that tips over its toes do not "impact" (a 1 m drop has
+        # 0.45 s of flight; a foot re-landing after a step or a bounce has tens of ms)
+        self._free_since_index = self.DeclareDiscreteState(-np.ones(nb))
+        self._min_free_time = float(min_free_time)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("impact_times", self._times_index)
         self.DeclareStateOutputPort("q_frozen", self._frozen_index)
@@ -105,13 +109,18 @@ class ImpactMonitor(LeafSystem):
         last_q = q if first else context.get_discrete_state(self._last_q_index).get_value()
         forces = self.normal_forces(self._contact_port.Eval(context))
         touching = forces[: len(times)] > self._threshold
-        was_free = context.get_discrete_state(self._was_free_index).get_value().copy()
+        free_since = context.get_discrete_state(self._free_since_index).get_value().copy()
         if first:
-            was_free[:] = ~touching
+            free_since[:] = np.where(touching, -1.0, -self._min_free_time - 1.0)
         for k in range(len(times)):
             if not touching[k]:
-                was_free[k] = 1.0
-            elif times[k] < 0 and was_free[k] > 0:
+                if free_since[k] == -1.0:
+                    free_since[k] = t
+                continue
+            was_free = free_since[k] != -1.0 and (
+                free_since[k] < 0 or t - free_since[k] >= self._min_free_time)
+            free_since[k] = -1.0
+            if times[k] < 0 and was_free:
                 times[k] = t
                 motors = self._motors_of_body[k]
                 not_yet = motors[np.isnan(frozen[motors])]
@@ -120,4 +129,4 @@ class ImpactMonitor(LeafSystem):
         discrete_state.get_mutable_vector(self._frozen_index).SetFromVector(frozen)
         discrete_state.get_mutable_vector(self._last_q_index).SetFromVector(q)
         discrete_state.get_mutable_vector(self._first_update_index).SetFromVector([0.0])
-        discrete_state.get_mutable_vector(self._was_free_index).SetFromVector(was_free)
+        discrete_state.get_mutable_vector(self._free_since_index).SetFromVector(free_since)

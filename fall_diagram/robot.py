@@ -17,16 +17,10 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JointActuatorIndex, ModelInstanceIndex
 
-# The 30 motors of HRP-4, in the reference description's order.
-HRP4_MOTORS = [
-    "R_HIP_Y", "R_HIP_R", "R_HIP_P", "R_KNEE_P", "R_ANKLE_P", "R_ANKLE_R",
-    "L_HIP_Y", "L_HIP_R", "L_HIP_P", "L_KNEE_P", "L_ANKLE_P", "L_ANKLE_R",
-    "CHEST_P", "CHEST_Y", "NECK_Y", "NECK_P",
-    "R_SHOULDER_P", "R_SHOULDER_R", "R_SHOULDER_Y", "R_ELBOW_P",
-    "R_WRIST_Y", "R_WRIST_P", "R_WRIST_R",
-    "L_SHOULDER_P", "L_SHOULDER_R", "L_SHOULDER_Y", "L_ELBOW_P",
-    "L_WRIST_Y", "L_WRIST_P", "L_WRIST_R",
-]  # fmt: skip
+from fall_diagram.hrp4_model import MOTOR_JOINTS
+
+# The 30 motors of HRP-4, in the reference description's order (one home: the model's table).
+HRP4_MOTORS = list(MOTOR_JOINTS)
 
 # HRP-class default PD gains (Kp Nm/rad, Kd Nm s/rad) by joint group: JVRC-1's published
 # simulation gains (isri-aist/jvrc_mj_description, pdgains/PDgains_sim.dat); HRP-4's own

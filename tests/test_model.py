@@ -21,6 +21,7 @@ URDF = MODELS / "hrp4" / "hrp4.urdf"
 URL = "package://fall_diagram_models/hrp4/hrp4.urdf"
 REFERENCE = REPO.parent / "shared" / "reference" / "hrp4.urdf"
 
+# written out here, not imported: the test checks the model against the reference names
 MOTORS = [
     "R_HIP_Y", "R_HIP_R", "R_HIP_P", "R_KNEE_P", "R_ANKLE_P", "R_ANKLE_R",
     "L_HIP_Y", "L_HIP_R", "L_HIP_P", "L_KNEE_P", "L_ANKLE_P", "L_ANKLE_R",

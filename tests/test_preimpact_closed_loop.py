@@ -1,0 +1,81 @@
+"""Closed loop of the pre-impact stage (paper IV): forward push onto a flat floor."""
+
+import functools
+
+import numpy as np
+import pytest
+
+from conftest import SCENARIOS
+from fall_diagram.scenario import load_scenario
+
+
+@functools.lru_cache(maxsize=None)
+def forward_push(method: str = "adaptive"):
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "push_forward.yaml")
+    return run(s, method, duration=1.2, record=False)
+
+
+def test_fall_detected_and_front_fall_planned_on_the_floor():
+    m = forward_push().metrics
+    assert m["fall_detected"] and 0.3 < m["detection_time_s"] < 0.45
+    plan = m["landing_plan"]
+    assert plan["front"] is True
+    for hand in ("r_hand", "l_hand"):
+        assert plan["hands"][hand]["surface"] == "floor"
+        assert plan["hands"][hand]["bip"][0] > 0.5  # ahead of the robot, along the push
+
+
+def test_hands_land_first_near_their_bips_together():
+    m = forward_push().metrics
+    times = m["impact_times_s"]
+    assert min(times, key=times.get) in ("r_hand", "l_hand")
+    assert abs(times["r_hand"] - times["l_hand"]) < 0.02  # relative-distance task
+    for hand, d in m["first_hand_contact_to_bip_m"].items():
+        assert d < 0.15, (hand, d)
+
+
+def test_torso_faces_the_ground_at_impact():
+    assert forward_push().metrics["torso_orientation_error_at_impact_rad"] < 0.2
+
+
+def test_no_qp_failure_and_torques_within_limits():
+    r = forward_push()
+    m = r.metrics
+    assert m["preimpact_qp_ticks"] > 50 and m["preimpact_qp_failures"] == 0
+    assert m["qp_failures"] == 0
+    assert m["max_applied_torque_ratio"] <= 1.0 + 1e-9
+    # the PD's command follows the pre-impact QP's torques (within limits) at its ticks
+    robot = r.fall.robot
+    pre = r.logs["preimpact_status"]
+    rows = np.flatnonzero(np.diff(np.concatenate([[0.0], pre[:, 0]])) > 0)
+    t_first = min(m["impact_times_s"].values())
+    rows = rows[r.logs["t"][rows] < t_first]
+    ratio = np.abs(r.logs["tau_unclipped"][rows]) / robot.effort_limit
+    assert np.max(ratio) <= 1.0 + 1e-6
+
+
+def _hands_at_first_hand_impact(r):
+    times = {h: t for h, t in r.metrics["impact_times_s"].items() if h.endswith("hand")}
+    if not times:
+        return None
+    t, x = r.logs["t"], r.logs["state"]
+    k = int(np.searchsorted(t, min(times.values())))
+    ctx = r.fall.plant.CreateDefaultContext()
+    r.fall.plant.SetPositionsAndVelocities(ctx, x[k])
+    return [r.fall.robot.frame(h).CalcPoseInWorld(ctx).translation() for h in ("r_hand", "l_hand")]
+
+
+def test_reshaping_changes_the_fall():
+    """Without the pre-impact stage the same push lands differently: the hands reach less
+    far forward (or do not land first at all)."""
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "push_forward.yaml")
+    s.controller.reshaping.enabled = False
+    plain = run(s, "adaptive", duration=1.2, record=False)
+    assert "landing_plan" not in plain.metrics  # no pre-impact stage at all
+    reshaped = _hands_at_first_hand_impact(forward_push())
+    unshaped = _hands_at_first_hand_impact(plain)
+    assert unshaped is None or min(p[0] for p in reshaped) > max(p[0] for p in unshaped) + 0.05

@@ -308,6 +308,12 @@ def MakeFallDiagram(
         builder.Connect(detector.GetOutputPort("fall_state"), controller.GetInputPort("fall_state"))
         builder.Connect(landing.GetOutputPort("landing_plan"),
                         controller.GetInputPort("landing_plan"))
+        builder.Connect(scene_graph.get_query_output_port(), controller.GetInputPort("query"))
+        try:
+            reshaper.set_geometry_pairs(scene_graph.model_inspector())
+        except ValueError as e:
+            raise ScenarioError(f"scenario '{scenario.name}': field "
+                                f"'controller.reshaping.self_collision_pairs': {e}") from None
 
     imu = builder.AddNamedSystem(
         "waist_imu",

@@ -53,6 +53,15 @@ class ReshapingConfig:
     posture_kp: float = 20.0
     # Knee flexion target (rad) during the fall; hips and ankles take half of it each.
     knee_bend: float = 0.9
+    # Self-collision avoidance: velocity dampers on the signed distances of these robot
+    # collision-geometry pairs (names as in the model, "<link>_<tag>"), from SceneGraph.
+    self_collision_pairs: list[list[str]] = dc.field(default_factory=lambda: [
+        ["r_wrist_hand", "torso_torso"], ["l_wrist_hand", "torso_torso"],
+        ["r_wrist_hand", "body_pelvis"], ["l_wrist_hand", "body_pelvis"],
+        ["r_wrist_hand", "l_wrist_hand"],
+        ["R_ELBOW_P_LINK_elbow", "torso_torso"], ["L_ELBOW_P_LINK_elbow", "torso_torso"],
+        ["R_KNEE_P_LINK_knee", "L_KNEE_P_LINK_knee"],
+    ])
     # The pre-impact whole-body QP (docs/tasks.md); its control_period is the controller's.
     qp: PreImpactQpConfig = dc.field(default_factory=PreImpactQpConfig)
 
@@ -102,8 +111,28 @@ class Reshaper:
             robot.frame("r_hand"), [0.0, 0.0, 0.0], floor,
             robot.frame("l_hand"), [0.0, 0.0, 0.0], floor, name="hands_relative_distance",
             weight=c.relative_distance_weight, kp=c.relative_distance_kp)
+        self.pairs = []
+        self.min_self_distance = np.inf  # smallest signed distance of the pairs seen (m)
         self.ticks = 0
         self.failures = 0
+
+    def set_geometry_pairs(self, inspector) -> None:
+        """Resolves the configured self-collision pairs in the scene graph (ValueError
+        naming the geometry when one is missing)."""
+        from fall_diagram.preimpact_qp import geometry_pairs_by_name
+
+        names = [(self._geometry_name(a), self._geometry_name(b))
+                 for a, b in self.config.self_collision_pairs]
+        self.pairs = geometry_pairs_by_name(inspector, names)
+
+    def _geometry_name(self, name: str) -> str:
+        # "<link>_<tag>": map the link part through the model's name map
+        plant, instance = self.robot.plant, self.robot.model_instance
+        for link in sorted(self.robot.name_map, key=len, reverse=True):
+            if name.startswith(link + "_") and plant.HasBodyNamed(
+                    self.robot.model_name(link), instance):
+                return self.robot.model_name(link) + name[len(link):]
+        return name
 
     def tasks_for(self, x: np.ndarray, d_f: np.ndarray, plan) -> list:
         """Task targets for this tick (IV-C) from the fall direction and the landing plan."""
@@ -147,7 +176,8 @@ class Reshaper:
                     points.append(p)
         return points
 
-    def step(self, x: np.ndarray, d_f: np.ndarray, plan, soles_touching: list[int]):
+    def step(self, x: np.ndarray, d_f: np.ndarray, plan, soles_touching: list[int],
+             query_object=None):
         """(q_ref, v_ref) per motor for this tick, and the QP solution.
 
         The references make the stiff PD give the QP's torque tau* at the tick:
@@ -158,7 +188,11 @@ class Reshaper:
         robot.plant.SetPositionsAndVelocities(self.context, x)
         tasks = self.tasks_for(x, d_f, plan)
         points = self.touching_points(soles_touching)
-        sol = self.qp.solve(self.context, points, tasks)
+        pairs = self.pairs if query_object is not None else None
+        sol = self.qp.solve(self.context, points, tasks, pairs, query_object)
+        if sol.self_collision_distances is not None and len(sol.self_collision_distances):
+            self.min_self_distance = min(self.min_self_distance,
+                                         float(np.min(sol.self_collision_distances)))
         self.ticks += 1
         q = robot.joint_positions(x)
         v = robot.joint_velocities(x)

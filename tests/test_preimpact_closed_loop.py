@@ -79,3 +79,10 @@ def test_reshaping_changes_the_fall():
     reshaped = _hands_at_first_hand_impact(forward_push())
     unshaped = _hands_at_first_hand_impact(plain)
     assert unshaped is None or min(p[0] for p in reshaped) > max(p[0] for p in unshaped) + 0.05
+
+
+def test_self_collision_pairs_are_kept_apart():
+    r = forward_push()
+    reshaper = r.fall.controller.reshaper
+    assert len(reshaper.pairs) == len(reshaper.config.self_collision_pairs) > 0
+    assert 0.0 < reshaper.min_self_distance < 1.0  # dampers active, no penetration

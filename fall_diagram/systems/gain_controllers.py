@@ -65,6 +65,10 @@ class GainController(LeafSystem):
             from fall_diagram.landing import LandingPlan
 
             self.fall_state_port = self.DeclareVectorInputPort("fall_state", 5)
+            from pydrake.geometry import QueryObject
+
+            # SceneGraph's query, for the self-collision dampers of the pre-impact QP
+            self.query_port = self.DeclareAbstractInputPort("query", Value[QueryObject]())
             self.landing_plan_port = self.DeclareAbstractInputPort(
                 "landing_plan", Value[object](LandingPlan.invalid()))
             # [ticks, failures, last success (1/0/-1 idle), tick_ms, limits relaxed count]
@@ -109,7 +113,8 @@ class GainController(LeafSystem):
         forces = self.contact_forces_port.Eval(context)
         soles = [k for k, b in enumerate(self.robot.impact_bodies)
                  if b.name.endswith("sole") and forces[k] > self.reshaper.contact_threshold]
-        result, sol = self.reshaper.step(x, fall[2:5], plan, soles)
+        query = self.query_port.Eval(context) if self.reshaper.pairs else None
+        result, sol = self.reshaper.step(x, fall[2:5], plan, soles, query)
         pre = context.get_discrete_state(self._pre_index).get_value().copy()
         pre[0] += 1
         pre[2] = 1.0 if result is not None else 0.0

@@ -48,8 +48,14 @@ from typing import Optional, Union
 
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex
-from pydrake.solvers import MathematicalProgram, SolutionResult, SolverOptions
-import pydrake.solvers as _ps
+from pydrake.solvers import MathematicalProgram
+
+from fall_diagram.qp_common import (  # noqa: F401 - available_solvers is public API here
+    available_solvers,
+    make_solver,
+    resolve_solver_name,
+    solve_program,
+)
 
 __all__ = [
     "ContactPoint",
@@ -207,99 +213,6 @@ def friction_cone_generators(normal_W, mu: float, num_generators: int) -> np.nda
     return g / np.linalg.norm(g, axis=0)
 
 
-_SOLVER_CLASSES = {
-    "clarabel": "ClarabelSolver",
-    "osqp": "OsqpSolver",
-    "daqp": "DaqpSolver",
-    "scs": "ScsSolver",
-    "gurobi": "GurobiSolver",
-    "mosek": "MosekSolver",
-    "snopt": "SnoptSolver",
-    "ipopt": "IpoptSolver",
-    "nlopt": "NloptSolver",
-}
-
-# Tolerances tuned for this problem size (see docs/gain_qp.md); overridden by
-# GainQpConfig.solver_options.
-_TUNED_DEFAULTS = {
-    "clarabel": {},
-    "osqp": {
-        "eps_abs": 1e-6,
-        "eps_rel": 1e-6,
-        "polishing": 1,
-        "max_iter": 20000,
-        "adaptive_rho_interval": 25,
-    },
-    "daqp": {},
-    "scs": {"eps_abs": 1e-6, "eps_rel": 1e-6},
-}
-
-
-def available_solvers() -> list[str]:
-    """Names accepted by GainQpConfig.solver that are available and enabled here."""
-    out = []
-    for name, cls_name in _SOLVER_CLASSES.items():
-        cls = getattr(_ps, cls_name, None)
-        if cls is None:
-            continue
-        try:
-            s = cls()
-            if s.available() and s.enabled():
-                out.append(name)
-        except Exception:  # noqa: BLE001 - probing only
-            pass
-    return out
-
-
-_STATUS_NAMES = {
-    SolutionResult.kSolutionFound: "solved",
-    SolutionResult.kInfeasibleConstraints: "infeasible",
-    SolutionResult.kInfeasibleOrUnbounded: "infeasible",
-    SolutionResult.kUnbounded: "unbounded",
-    SolutionResult.kDualInfeasible: "dual_infeasible",
-    SolutionResult.kIterationLimit: "iteration_limit",
-    SolutionResult.kInvalidInput: "invalid_input",
-    SolutionResult.kSolverSpecificError: "solver_specific_error",
-}
-
-
-def _status_name(result) -> str:
-    r = result.get_solution_result()
-    return _STATUS_NAMES.get(r, str(r).split(".")[-1])
-
-
-def _details_info(result):
-    """(iterations, solver_reported_time, solver_status_text) from the solver details."""
-    try:
-        d = result.get_solver_details()
-    except Exception:  # noqa: BLE001
-        return None, None, ""
-    it = None
-    for attr in ("iterations", "iter"):
-        if hasattr(d, attr):
-            try:
-                it = int(getattr(d, attr))
-            except Exception:  # noqa: BLE001
-                pass
-            break
-    t = None
-    for attr in ("solve_time", "optimizer_time", "run_time"):
-        if hasattr(d, attr):
-            try:
-                t = float(getattr(d, attr))
-            except Exception:  # noqa: BLE001
-                pass
-            break
-    if hasattr(d, "run_time"):  # OSQP: setup + solve + polish
-        t = float(d.run_time)
-    st = ""
-    for attr in ("status", "status_val", "exitflag", "scs_status", "rescode", "info"):
-        if hasattr(d, attr):
-            st = f"{attr}={getattr(d, attr)}"
-            break
-    return it, t, st
-
-
 def _contact_rotation(normal_W) -> np.ndarray:
     """Rows (t1, t2, n): world -> a contact frame whose z is the unit normal."""
     n = np.asarray(normal_W, dtype=float)
@@ -309,14 +222,6 @@ def _contact_rotation(normal_W) -> np.ndarray:
     t1 /= np.linalg.norm(t1)
     return np.vstack([t1, np.cross(n, t1), n])
 
-
-def resolve_solver_name(name: str) -> str:
-    """ "auto" -> the fastest available solver for this QP (benchmarks/bench_gain_qp.py):
-    DAQP (drake >= 1.52), else Clarabel."""
-    name = name.lower()
-    if name != "auto":
-        return name
-    return "daqp" if "daqp" in available_solvers() else "clarabel"
 
 
 # --------------------------------------------------------------------------------------
@@ -412,6 +317,7 @@ class _Program:
         # Dense placeholder coefficients: the sparsity pattern is whatever each tick writes.
         self.lin = prog.AddLinearConstraint(np.ones((r, n)), lb, ub, x) if r else None
         self.eq = None
+        self.neq = 0
         if not o._reduced:
             self.neq = nF + nS
             self.Aeq = np.zeros((self.neq, n), order="F")
@@ -594,22 +500,8 @@ class GainQp:
             else 2.0 * math.sqrt(cfg.posture_kp)
         self.com_kv = cfg.com_kv if cfg.com_kv is not None else 2.0 * math.sqrt(cfg.com_kp)
         self._world = plant.world_frame()
-        self._solver_name = resolve_solver_name(cfg.solver)
-        if self._solver_name not in _SOLVER_CLASSES:
-            raise ValueError(f"GainQp: unknown solver {cfg.solver!r}; "
-                             f"one of {sorted(_SOLVER_CLASSES)}")
-        cls = getattr(_ps, _SOLVER_CLASSES[self._solver_name], None)
-        self._solver = cls() if cls is not None else None
-        self.solver_available = bool(self._solver is not None and self._solver.available()
-                                     and self._solver.enabled())
-        self._options = SolverOptions()
-        if self._solver is not None:
-            sid = self._solver.solver_id()
-            opts = dict(_TUNED_DEFAULTS.get(self._solver_name, {})) \
-                if cfg.use_tuned_solver_defaults else {}
-            opts.update(cfg.solver_options)
-            for k, val in opts.items():
-                self._options.SetOption(sid, k, val)
+        self._solver_name, self._solver, self._options, self.solver_available = make_solver(
+            cfg.solver, cfg.use_tuned_solver_defaults, cfg.solver_options, "GainQp")
         self._cache: OrderedDict = OrderedDict()
         self.num_builds = 0  # number of MathematicalPrograms built so far
         self.num_ticks = 0
@@ -888,41 +780,15 @@ class GainQp:
         t_upd1 = time.perf_counter()
 
         # ---------------- solve
-        x0 = prog.x_prev if (cfg.warm_start and prog.x_prev is not None) else None
-        ts0 = time.perf_counter()
-        result = self._solver.Solve(prog.prog, x0, self._options)
-        ts1 = time.perf_counter()
+        common = dict(dynamics_time=t_dyn1 - t_dyn0, update_time=t_upd1 - t_dyn0,
+                      program_built=built, program_id=prog.build_id)
+        status, xs = solve_program(self._solver, self._options, prog, cfg.warm_start,
+                                   cfg.violation_tolerance, common)
         self.last_program = prog
-        status = _status_name(result)
-        iters, rep_t, det = _details_info(result)
-        common = dict(
-            dynamics_time=t_dyn1 - t_dyn0, update_time=t_upd1 - t_dyn0,
-            solve_time=ts1 - ts0, solver_reported_time=rep_t, iterations=iters,
-            program_built=built, program_id=prog.build_id)
-        if not result.is_success():
-            prog.x_prev = None
-            if status == "solver_specific_error" and det:
-                status = f"{status} ({det})"
+        if xs is None:
+            common.pop("optimal_cost", None)
             return self._fail(status, t0, **common)
-        xs = result.get_x_val()
-        if not np.isfinite(xs).all():
-            prog.x_prev = None
-            return self._fail("non_finite_solution", t0, **common)
-        # worst constraint violation, relative to 1 + |bound|
-        # (relative to 1 + |value|; 0 when every constraint holds)
-        viol = float(np.max(np.maximum(prog.xl - xs, xs - prog.xu) / (1.0 + np.abs(xs))))
-        if prog.m:
-            Ax = A @ xs
-            viol = max(viol, float(np.max(np.maximum(lb - Ax, Ax - ub) / (1.0 + np.abs(Ax)))))
-        if prog.eq is not None:
-            Ax = prog.Aeq @ xs
-            viol = max(viol, float(np.max(np.abs(Ax - prog.beq) / (1.0 + np.abs(Ax)))))
-        viol = max(viol, 0.0)
-        common["constraint_violation"] = viol
-        if cfg.violation_tolerance is not None and viol > cfg.violation_tolerance:
-            prog.x_prev = None
-            return self._fail("inaccurate", t0, **common)
-        prog.x_prev = xs.copy()
+        optimal_cost = common.pop("optimal_cost")
         lam = xs[prog.il]
         K = xs[prog.ik] * sK
         Bg = xs[prog.ib] * sB
@@ -939,7 +805,6 @@ class GainQp:
         self.K_prev, self.B_prev = K.copy(), Bg.copy()
         sol = GainQpSolution(
             success=True, status=status, qdd=qdd, lambda_=lam.copy(), contact_forces_W=forces,
-            K_S=K, B_S=Bg, tau_S=tauS, tau=tau, cost=float(result.get_optimal_cost()),
-            **common)
+            K_S=K, B_S=Bg, tau_S=tauS, tau=tau, cost=optimal_cost, **common)
         sol.total_time = time.perf_counter() - t0
         return sol

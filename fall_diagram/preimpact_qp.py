@@ -44,20 +44,11 @@ from collections import OrderedDict
 from typing import Optional, Sequence, Union
 
 import numpy as np
-import pydrake.solvers as _ps
 from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex, JointIndex
-from pydrake.solvers import MathematicalProgram, SolverOptions
+from pydrake.solvers import MathematicalProgram
 
-from fall_diagram.gain_qp import (  # shared with the post-impact gain QP
-    _SOLVER_CLASSES,
-    _TUNED_DEFAULTS,
-    ContactPoint,
-    _details_info,
-    _status_name,
-    available_solvers,
-    friction_cone_generators,
-    resolve_solver_name,
-)
+from fall_diagram.gain_qp import ContactPoint, friction_cone_generators
+from fall_diagram.qp_common import available_solvers, make_solver, solve_program  # noqa: F401
 from fall_diagram.tasks import Task
 
 __all__ = [
@@ -379,7 +370,8 @@ class PreImpactQp:
             raise ValueError("PreImpactQp: self-collision d_i must exceed d_s")
         if min(cfg.qdd_weight, cfg.lambda_weight, cfg.torque_weight) < 0:
             raise ValueError("PreImpactQp: weights must be >= 0")
-        self._solver_name = resolve_solver_name(cfg.solver)
+        self._solver_name, self._solver, self._options, self.solver_available = make_solver(
+            cfg.solver, cfg.use_tuned_solver_defaults, cfg.solver_options, "PreImpactQp")
         self.formulation = cfg.formulation if cfg.formulation != "auto" else (
             "eliminated" if self._solver_name == "daqp" else "tau")
         self._tau_form = self.formulation == "tau"
@@ -424,21 +416,6 @@ class PreImpactQp:
                 if j.num_velocities() > 0 and np.any(j.default_damping_vector() != 0):
                     self._damped.append(j)
         self._world = plant.world_frame()
-        if self._solver_name not in _SOLVER_CLASSES:
-            raise ValueError(f"PreImpactQp: unknown solver {cfg.solver!r}; "
-                             f"one of {sorted(_SOLVER_CLASSES)}")
-        cls = getattr(_ps, _SOLVER_CLASSES[self._solver_name], None)
-        self._solver = cls() if cls is not None else None
-        self.solver_available = bool(self._solver is not None and self._solver.available()
-                                     and self._solver.enabled())
-        self._options = SolverOptions()
-        if self._solver is not None:
-            sid = self._solver.solver_id()
-            opts = dict(_TUNED_DEFAULTS.get(self._solver_name, {})) \
-                if cfg.use_tuned_solver_defaults else {}
-            opts.update(cfg.solver_options)
-            for k, val in opts.items():
-                self._options.SetOption(sid, k, val)
         self._cache: OrderedDict = OrderedDict()
         self._geom_cache: dict = {}
         self.num_builds = 0
@@ -793,41 +770,11 @@ class PreImpactQp:
 
     def _attempt(self, prog, common):
         """One solver call on prog: (status, x or None); fills the timings of common."""
-        cfg = self.config
-        x0 = prog.x_prev if (cfg.warm_start and prog.x_prev is not None) else None
-        ts0 = time.perf_counter()
-        result = self._solver.Solve(prog.prog, x0, self._options)
-        ts1 = time.perf_counter()
         self.last_program = prog
-        status = _status_name(result)
-        iters, rep_t, det = _details_info(result)
-        common.update(solve_time=ts1 - ts0, solver_reported_time=rep_t, iterations=iters)
-        if not result.is_success():
-            prog.x_prev = None
-            if status == "solver_specific_error" and det:
-                status = f"{status} ({det})"
-            return status, None
-        xs = result.get_x_val()
-        if not np.isfinite(xs).all():
-            prog.x_prev = None
-            return "non_finite_solution", None
-        xl, xu, A, lb, ub = prog.xl, prog.xu, prog.A, prog.lb, prog.ub
-        with np.errstate(invalid="ignore"):
-            viol = float(np.max(np.maximum(xl - xs, xs - xu) / (1.0 + np.abs(xs)),
-                                initial=0.0))
-            if prog.m:
-                Ax = A @ xs
-                viol = max(viol, float(np.max(np.maximum(lb - Ax, Ax - ub)
-                                              / (1.0 + np.abs(Ax)))))
-            if prog.neq:
-                Ax = prog.Aeq @ xs
-                viol = max(viol, float(np.max(np.abs(Ax - prog.beq) / (1.0 + np.abs(Ax)))))
-        viol = max(viol, 0.0)
-        common["constraint_violation"] = viol
-        if cfg.violation_tolerance is not None and viol > cfg.violation_tolerance:
-            prog.x_prev = None
-            return "inaccurate", None
-        return status, xs
+        out = solve_program(self._solver, self._options, prog, self.config.warm_start,
+                            self.config.violation_tolerance, common)
+        common.pop("optimal_cost", None)  # this QP reports its cost with the constant term
+        return out
 
     def signed_distance_terms(self, plant_context, query_object, pairs):
         """(d, J_d, Jdot_v_d) of robot geometry pairs [(GeometryId A, GeometryId B)].

@@ -116,12 +116,11 @@ class AdaptiveGainController(GainController):
         self._inject_failure_after = float(t)
 
     # --- the control tick --------------------------------------------------------------
-    def compute(self, context, x, impact_times, q_frozen):
+    def compute(self, context, discrete_state, x, impact_times, q_frozen, nominal):
         robot = self.robot
         status = context.get_discrete_state(self._status_index).get_value().copy()
         touched = np.flatnonzero(impact_times >= 0)
-        q_ref = self.reference(q_frozen)
-        v_ref = self.velocity_reference(q_frozen)
+        q_ref, v_ref = self.references(q_frozen, nominal)
         kp, kd = self.kp_stiff.copy(), self.kd_stiff.copy()
         if len(touched) == 0:
             return q_ref, v_ref, kp, kd
@@ -171,7 +170,9 @@ class AdaptiveGainController(GainController):
             status[STATUS["tick_ms"]] = 0.0
         status[STATUS["num_selected"]] = len(selected)
         status[STATUS["num_contacts"]] = len(points)
-        self._pending = (status, last_kp, last_kd)
+        discrete_state.get_mutable_vector(self._status_index).SetFromVector(status)
+        discrete_state.get_mutable_vector(self._last_kp_index).SetFromVector(last_kp)
+        discrete_state.get_mutable_vector(self._last_kd_index).SetFromVector(last_kd)
         return q_ref, v_ref, kp, kd
 
     def _com_target(self, in_contact: list[int]):
@@ -193,15 +194,6 @@ class AdaptiveGainController(GainController):
         out = np.empty(self.robot.nu)
         out[self.robot.actuator_index] = motor_vector
         return out
-
-    def _update(self, context, discrete_state) -> None:
-        self._pending = None
-        super()._update(context, discrete_state)
-        if self._pending is not None:
-            status, last_kp, last_kd = self._pending
-            discrete_state.get_mutable_vector(self._status_index).SetFromVector(status)
-            discrete_state.get_mutable_vector(self._last_kp_index).SetFromVector(last_kp)
-            discrete_state.get_mutable_vector(self._last_kd_index).SetFromVector(last_kd)
 
     # --- metrics -----------------------------------------------------------------------
     @staticmethod

@@ -33,7 +33,8 @@ class GainController(LeafSystem):
     plant step), an extra tick runs at the first step after a new impact body touches,
     as an impact-detection interrupt would: the gains switch within a plant step of the
     impact instead of up to a control period later. Subclasses implement
-    ``compute(context, x, impact_times, q_frozen) -> (q_ref, v_ref, kp, kd)``.
+    ``compute(context, discrete_state, x, impact_times, q_frozen, nominal) ->
+    (q_ref, v_ref, kp, kd)``.
     """
 
     def __init__(self, robot: Robot, q_init: np.ndarray, kp_stiff: np.ndarray,
@@ -58,7 +59,6 @@ class GainController(LeafSystem):
         # The pre-impact stage (paper IV-C): from the detected fall on, the references of the
         # motors that have not touched yet follow the reshaping QP.
         self.reshaper = reshaper
-        self._nominal = (self.q_init, np.zeros(nu))
         if reshaper is not None:
             from pydrake.common.value import Value
 
@@ -90,25 +90,24 @@ class GainController(LeafSystem):
         self.DeclareStateOutputPort("kp", self._kp_index)
         self.DeclareStateOutputPort("kd", self._kd_index)
 
-    def reference(self, q_frozen: np.ndarray) -> np.ndarray:
-        """q_ref: the frozen pre-impact posture where a chain touched, else the nominal one
-        (the initial posture, or the reshaping stage's reference while falling)."""
-        return np.where(np.isnan(q_frozen), self._nominal[0], q_frozen)
+    @staticmethod
+    def references(q_frozen: np.ndarray, nominal) -> tuple[np.ndarray, np.ndarray]:
+        """(q_ref, v_ref): where a chain touched, its posture frozen just before the impact
+        and v_ref = 0 (paper V); elsewhere the nominal references (the initial posture, or
+        the reshaping stage's while falling)."""
+        frozen = ~np.isnan(q_frozen)
+        return (np.where(frozen, q_frozen, nominal[0]), np.where(frozen, 0.0, nominal[1]))
 
-    def velocity_reference(self, q_frozen: np.ndarray) -> np.ndarray:
-        """v_ref: 0 where a chain touched (paper V), else the nominal one."""
-        return np.where(np.isnan(q_frozen), self._nominal[1], 0.0)
-
-    def _reshape(self, context, discrete_state, x, impact_times) -> None:
-        """One tick of the pre-impact stage: sets self._nominal for this tick."""
+    def _reshape(self, context, discrete_state, x, impact_times):
+        """One tick of the pre-impact stage: this tick's nominal (q_ref, v_ref)."""
         if self.reshaper is None:
-            return
+            return self.q_init, np.zeros(self.robot.nu)
         fall = self.fall_state_port.Eval(context)
         ref = context.get_discrete_state(self._ref_index).get_value()
         nu = self.robot.nu
-        self._nominal = (ref[:nu].copy(), ref[nu:].copy())
+        nominal = (ref[:nu].copy(), ref[nu:].copy())
         if fall[0] < 0.5 or not self.reshaper.config.enabled:
-            return
+            return nominal
         plan = self.landing_plan_port.Eval(context)
         forces = self.contact_forces_port.Eval(context)
         soles = [k for k, b in enumerate(self.robot.impact_bodies)
@@ -122,13 +121,16 @@ class GainController(LeafSystem):
         if result is None:
             pre[1] += 1  # failed: hold the last references
         else:
-            self._nominal = result
+            nominal = result
             pre[4] += 1 if getattr(sol, "limits_relaxed", False) else 0
         discrete_state.get_mutable_vector(self._pre_index).SetFromVector(pre)
         discrete_state.get_mutable_vector(self._ref_index).SetFromVector(
-            np.concatenate(self._nominal))
+            np.concatenate(nominal))
+        return nominal
 
-    def compute(self, context, x, impact_times, q_frozen):
+    def compute(self, context, discrete_state, x, impact_times, q_frozen, nominal):
+        """(q_ref, v_ref, kp, kd) of this tick; a subclass may also write its own discrete
+        state into discrete_state."""
         raise NotImplementedError
 
     def _update(self, context, discrete_state) -> None:
@@ -140,9 +142,9 @@ class GainController(LeafSystem):
             return  # not a control tick: hold the outputs
         discrete_state.get_mutable_vector(self._seen_index).SetFromVector([n_touched])
         x = self.state_port.Eval(context)
-        self._reshape(context, discrete_state, x, impact_times)
-        q_ref, v_ref, kp, kd = self.compute(context, x, impact_times,
-                                            self.q_frozen_port.Eval(context))
+        nominal = self._reshape(context, discrete_state, x, impact_times)
+        q_ref, v_ref, kp, kd = self.compute(context, discrete_state, x, impact_times,
+                                            self.q_frozen_port.Eval(context), nominal)
         discrete_state.get_mutable_vector(self._q_ref_index).SetFromVector(q_ref)
         discrete_state.get_mutable_vector(self._v_ref_index).SetFromVector(v_ref)
         discrete_state.get_mutable_vector(self._kp_index).SetFromVector(kp)
@@ -180,8 +182,8 @@ class BaselineGainController(GainController):
             mask[self.robot.chain_motors_of_bodies(list(touched))] = True
         return mask
 
-    def compute(self, context, x, impact_times, q_frozen):
+    def compute(self, context, discrete_state, x, impact_times, q_frozen, nominal):
         mask = self.compliant_motors(impact_times)
         kp = np.where(mask, self.kp_low, self.kp_stiff)
         kd = np.where(mask, self.kd_low, self.kd_stiff)
-        return self.reference(q_frozen), self.velocity_reference(q_frozen), kp, kd
+        return (*self.references(q_frozen, nominal), kp, kd)

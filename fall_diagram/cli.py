@@ -24,6 +24,11 @@ TABLE = (
     ("torque_saturated_fraction", "saturated fraction", "{:.3f}"),
     ("peak_sole_force", "peak sole force (N)", "{:.0f}"),
     ("qp_failures", "QP failures", "{}"),
+    ("detection_time_s", "fall detected (s)", "{:.3f}"),
+    ("hand_to_bip", "hands to BIP, max (m)", "{:.3f}"),
+    ("torso_orientation_error_at_impact_rad", "torso error at impact (rad)", "{:.3f}"),
+    ("impact_spread_s", "impact spread (s)", "{:.3f}"),
+    ("preimpact_qp_failures", "pre-impact QP failures", "{}"),
     ("realtime_factor", "real-time factor", "{:.2f}"),
 )
 
@@ -32,6 +37,9 @@ def _cell(metrics: dict, key: str, fmt: str) -> str:
     if key == "knee_margin":
         margins = metrics.get("joint_limit_margin_rad", {})
         value = min(margins.get("R_KNEE_P", float("nan")), margins.get("L_KNEE_P", float("nan")))
+    elif key == "hand_to_bip":
+        d = metrics.get("first_hand_contact_to_bip_m") or {}
+        value = max(d.values()) if d else None
     elif key == "peak_sole_force":
         f = metrics.get("peak_contact_force_N", {})
         value = max(f.get("r_sole", 0.0), f.get("l_sole", 0.0))
@@ -46,10 +54,13 @@ def _cell(metrics: dict, key: str, fmt: str) -> str:
 
 
 def comparison_table(all_metrics: dict[str, dict]) -> str:
-    header = "| method | " + " | ".join(h for _, h, _ in TABLE) + " |"
-    rule = "|---" * (len(TABLE) + 1) + "|"
+    # columns no method has a value for (e.g. the pre-impact ones of the drop) are left out
+    cols = [c for c in TABLE if any(_cell(m, c[0], c[2]) != "–" for m in all_metrics.values())
+            or c[0] in ("qp_failures",)]
+    header = "| method | " + " | ".join(h for _, h, _ in cols) + " |"
+    rule = "|---" * (len(cols) + 1) + "|"
     rows = [
-        f"| {method} | " + " | ".join(_cell(m, k, f) for k, _, f in TABLE) + " |"
+        f"| {method} | " + " | ".join(_cell(m, k, f) for k, _, f in cols) + " |"
         for method, m in all_metrics.items()
     ]
     return "\n".join([header, rule, *rows]) + "\n"
@@ -66,9 +77,29 @@ def _summary(m: dict) -> str:
         f"peak jerk {m['peak_imu_jerk_mps3']:.0f} m/s^3",
         f"  min joint-limit margin {m['min_joint_limit_margin_rad']:.3f} rad "
         f"({m['min_joint_limit_margin_joint']}), time at a limit {m['time_at_joint_limit_s']:.3f} s",
-        f"  max |tau_cmd|/tau_max {m['max_torque_ratio']:.2f} ({m['max_torque_ratio_joint']}), "
+        f"  max tau_cmd/tau_max {m['max_torque_ratio']:.2f} ({m['max_torque_ratio_joint']}), "
         f"saturated fraction {m['torque_saturated_fraction']:.3f}",
     ]
+    if m.get("fall_detected"):
+        plan = m.get("landing_plan") or {}
+        hands = plan.get("hands") or {}
+        lines.append(
+            f"  fall detected at {m['detection_time_s']:.3f} s, direction "
+            f"({m['fall_direction'][0]:.2f}, {m['fall_direction'][1]:.2f}); "
+            + ("front" if plan.get("front") else "back") + " fall, landing on "
+            + ", ".join(sorted({v["surface"] for v in hands.values()}) or ["-"]))
+        d = m.get("first_hand_contact_to_bip_m") or {}
+        if d:
+            lines.append("  hands' first contact to BIP: " + ", ".join(
+                f"{h} {v:.3f} m" for h, v in d.items()))
+        if m.get("torso_orientation_error_at_impact_rad") is not None:
+            lines.append(f"  torso orientation error at impact "
+                         f"{m['torso_orientation_error_at_impact_rad']:.3f} rad, impact spread "
+                         f"{m.get('impact_spread_s', 0.0):.3f} s")
+        if "preimpact_qp_ticks" in m:
+            lines.append(f"  pre-impact QP: {m['preimpact_qp_ticks']} ticks, "
+                         f"{m['preimpact_qp_failures']} failures, "
+                         f"{m['preimpact_qp_limits_relaxed']} with limits relaxed")
     if "qp_failures" in m:
         lines.append(
             f"  QP: {m['qp_failures']} failures, solve median {m['qp_solve_ms_median']:.3f} ms,"

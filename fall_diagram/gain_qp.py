@@ -92,6 +92,11 @@ class GainQpConfig:
     com_kp: float = 10.0
     # Damping of the CoM task (1/s); None means 2 sqrt(com_kp).
     com_kv: Optional[float] = None
+    # Form of the CoM task's acceleration: "jacobian" = J_com qdd + Jdot_com v, as eq. (1)
+    # writes it; "newton" = (sum of contact forces) / m + g, which the floating-base rows of
+    # the equation of motion make equal to it (same optimum, tested; no CoM Jacobian, a
+    # cost on lambda only; 7 % faster ticks in the closed-loop drop, docs/performance.md).
+    com_task_form: str = "jacobian"
     # w_lambda: regularisation of the friction-cone coefficients (1/N^2).
     lambda_weight: float = 1e-6
     # w_G: regularisation of the gains, w_G (||K||^2 + ||B||^2) (SI gains).
@@ -499,6 +504,10 @@ class GainQp:
         self.kv = cfg.posture_kv if cfg.posture_kv is not None \
             else 2.0 * math.sqrt(cfg.posture_kp)
         self.com_kv = cfg.com_kv if cfg.com_kv is not None else 2.0 * math.sqrt(cfg.com_kp)
+        if cfg.com_task_form not in ("newton", "jacobian"):
+            raise ValueError(f"GainQp: unknown com_task_form {cfg.com_task_form!r}")
+        self.mass = plant.CalcTotalMass(plant.CreateDefaultContext())
+        self.gravity_W = np.asarray(plant.gravity_field().gravity_vector(), dtype=float)
         self._world = plant.world_frame()
         self._solver_name, self._solver, self._options, self.solver_available = make_solver(
             cfg.solver, cfg.use_tuned_solver_defaults, cfg.solver_options, "GainQp")
@@ -568,6 +577,15 @@ class GainQp:
         return prog, True
 
     # ---------------------------------------------------------------------------------
+    def _add_newton_com_cost(self, prog, Q, bq, a_com) -> None:
+        """w_c || F lambda / m + g - a_com* ||^2 (F: the sum of the points' forces)."""
+        F = prog.Gb.reshape(prog.nc, 3, -1).sum(axis=0) / self.mass  # (3, nl)
+        r0 = self.gravity_W - a_com
+        w2 = 2.0 * self.config.com_weight
+        il = prog.il
+        Q[il, il] += w2 * (F.T @ F)
+        bq[il] += w2 * (F.T @ r0)
+
     @staticmethod
     def _fail(status, t0, **kw) -> GainQpSolution:
         sol = GainQpSolution(success=False, status=status, **kw)
@@ -650,12 +668,18 @@ class GainQp:
                 Jdv[rows] = plant.CalcBiasTranslationalAcceleration(
                     ctx, kV, frame, P, W, W).T.ravel()
         use_com = com_target is not None and cfg.com_weight > 0
+        newton = cfg.com_task_form == "newton"
         if use_com:
-            Jcom = plant.CalcJacobianCenterOfMassTranslationalVelocity(ctx, kV, W, W)
-            acom_bias = plant.CalcBiasCenterOfMassTranslationalAcceleration(ctx, kV, W, W)
             com = plant.CalcCenterOfMassPositionInWorld(ctx)
-            # CoM set-point task: J_com qdd = y_com
-            y_com = (cfg.com_kp * (com_target - com) - self.com_kv * (Jcom @ v)) - acom_bias
+            if newton:
+                # CoM set-point task: F lambda / m + g = a_com* (F sums the points' forces)
+                comdot = plant.CalcCenterOfMassTranslationalVelocityInWorld(ctx)
+                a_com = cfg.com_kp * (com_target - com) - self.com_kv * comdot
+            else:
+                Jcom = plant.CalcJacobianCenterOfMassTranslationalVelocity(ctx, kV, W, W)
+                acom_bias = plant.CalcBiasCenterOfMassTranslationalAcceleration(ctx, kV, W, W)
+                # CoM set-point task: J_com qdd = y_com
+                y_com = (cfg.com_kp * (com_target - com) - self.com_kv * (Jcom @ v)) - acom_bias
         t_dyn1 = time.perf_counter()
 
         # ---------------- coefficient updates
@@ -725,7 +749,10 @@ class GainQp:
             np.matmul(Ma.T, ya, out=bq)
             bq *= -2.0 * wp
             c0 = wp * float(ya @ ya)
-            if use_com:
+            if use_com and newton:
+                self._add_newton_com_cost(prog, Q, bq, a_com)
+                c0 += cfg.com_weight * float((self.gravity_W - a_com) @ (self.gravity_W - a_com))
+            elif use_com:
                 Mc = Jcom @ M
                 yc = y_com - Jcom @ m0
                 Q += (2.0 * cfg.com_weight) * (Mc.T @ Mc)
@@ -757,7 +784,10 @@ class GainQp:
             bq[:] = 0.0
             bq[prog.posture_cols] = -2.0 * wp * y_post
             c0 = wp * float(y_post @ y_post)
-            if use_com:
+            if use_com and newton:
+                self._add_newton_com_cost(prog, Q, bq, a_com)
+                c0 += cfg.com_weight * float((self.gravity_W - a_com) @ (self.gravity_W - a_com))
+            elif use_com:
                 Q[iq, iq] += (2.0 * cfg.com_weight) * (Jcom.T @ Jcom)
                 bq[iq] -= (2.0 * cfg.com_weight) * (Jcom.T @ y_com)
                 c0 += cfg.com_weight * float(y_com @ y_com)

@@ -641,3 +641,32 @@ def test_contact_velocity_slack_keeps_infeasible_tick_feasible():
                                                          ok.v_ref, ok.q_posture)
     assert a.success and b.success
     assert b.cost == pytest.approx(a.cost, rel=1e-3, abs=1e-6)
+
+
+@pytest.mark.parametrize("formulation", ["full", "reduced"])
+def test_com_task_newton_form_equals_jacobian_form(formulation):
+    """The CoM task written with the contact forces (F lambda / m + g) has the optimum of
+    the one written with the CoM Jacobian: the floating-base rows make them equal."""
+    plant = make_test_plant()
+    case = biped_case(plant)
+    com = plant.CalcCenterOfMassPositionInWorld(case.ctx)
+    target = com + np.array([0.05, -0.02, -0.03])
+    sols = []
+    for form in ("newton", "jacobian"):
+        cfg = HardCfg(formulation=formulation, com_task_form=form, com_weight=10.0)
+        qp = GainQp(plant, cfg, case.selected)
+        sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture, target)
+        assert sol.success, sol.status
+        sols.append(sol)
+    a, b = sols
+    assert a.cost == pytest.approx(b.cost, rel=1e-5, abs=1e-6)
+    np.testing.assert_allclose(a.qdd, b.qdd, rtol=1e-4, atol=1e-4)
+    # and the CoM task acts: the CoM accelerates towards the target
+    Jcom = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+        case.ctx, JacobianWrtVariable.kV, plant.world_frame(), plant.world_frame())
+    bias = plant.CalcBiasCenterOfMassTranslationalAcceleration(
+        case.ctx, JacobianWrtVariable.kV, plant.world_frame(), plant.world_frame())
+    a_com = Jcom @ a.qdd + bias
+    m = plant.CalcTotalMass(case.ctx)
+    np.testing.assert_allclose(a_com, a.contact_forces_W.sum(axis=0) / m + [0, 0, -9.81],
+                               atol=1e-5)

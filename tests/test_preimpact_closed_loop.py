@@ -86,3 +86,24 @@ def test_self_collision_pairs_are_kept_apart():
     reshaper = r.fall.controller.reshaper
     assert len(reshaper.pairs) == len(reshaper.config.self_collision_pairs) > 0
     assert 0.0 < reshaper.min_self_distance < 1.0  # dampers active, no penetration
+
+
+def test_failing_preimpact_qp_holds_references_and_the_fall_goes_on():
+    """An impossible pre-impact QP (torque limits at 0.1 % and no relaxation): the ticks
+    fail, are counted, the references are held, and the simulation completes."""
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "push_forward.yaml")
+    s.controller.reshaping.qp.torque_limit_scale = 0.001
+    s.controller.reshaping.qp.relax_limits_on_failure = False
+    r = run(s, "stiff", duration=0.8, record=False)
+    m = r.metrics
+    assert m["sim_time_s"] == pytest.approx(0.8)
+    assert m["preimpact_qp_failures"] > 10
+    pre = r.logs["preimpact_status"]
+    rows = np.flatnonzero(np.diff(np.concatenate([[0.0], pre[:, 0]])) > 0)
+    failed = rows[pre[rows, 2] == 0]
+    assert len(failed) == m["preimpact_qp_failures"]
+    q_ref = r.logs["q_ref"]
+    for k in failed[1:]:
+        np.testing.assert_array_equal(q_ref[k], q_ref[k - 1])

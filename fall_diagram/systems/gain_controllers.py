@@ -113,11 +113,14 @@ class GainController(LeafSystem):
         soles = [k for k, b in enumerate(self.robot.impact_bodies)
                  if b.name.endswith("sole") and forces[k] > self.reshaper.contact_threshold]
         query = self.query_port.Eval(context) if self.reshaper.pairs else None
-        result, sol = self.reshaper.step(x, fall[2:5], plan, soles, query)
+        try:
+            result, sol = self.reshaper.step(x, fall[2:5], plan, soles, query)
+        except Exception:  # noqa: BLE001 - a failed tick must never stop the fall
+            result, sol = None, None
         pre = context.get_discrete_state(self._pre_index).get_value().copy()
         pre[0] += 1
         pre[2] = 1.0 if result is not None else 0.0
-        pre[3] = sol.total_time * 1e3
+        pre[3] = sol.total_time * 1e3 if sol is not None else 0.0
         if result is None:
             pre[1] += 1  # failed: hold the last references
         else:

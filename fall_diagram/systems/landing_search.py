@@ -118,7 +118,11 @@ class LandingPointSearch(LeafSystem):
     def _calc_plan(self, context, output) -> None:
         x = self._state_port.Eval(context)
         fs = self._fall_port.Eval(context)
-        output.set_value(self.compute_plan(x, fs))
+        try:
+            plan = self.compute_plan(x, fs)
+        except Exception:  # noqa: BLE001 - no plan this tick (e.g. a NaN state): the
+            plan = LandingPlan.invalid()  # reshaping then keeps its orientation task only
+        output.set_value(plan)
 
     def _calc_vector(self, context, output) -> None:
         plan = self._plan_port.Eval(context)

@@ -47,6 +47,12 @@ class ReshapingConfig:
     # touch together.
     relative_distance_weight: float = 5.0
     relative_distance_kp: float = 40.0
+    # A hand heading for a raised surface (table, box, step) first keeps this height (m)
+    # above the surface's plane until it is over the surface, so that it lands on the top
+    # rather than against the near edge (beyond the paper).
+    raised_surface_clearance: float = 0.12
+    clearance_weight: float = 300.0
+    clearance_kp: float = 400.0
     # Posture task: bend the knees (lower the CoM, avoid the singular straight-leg falls of
     # the paper's ref. [1]); other joints towards their initial posture.
     posture_weight: float = 1.0
@@ -107,6 +113,13 @@ class Reshaper:
                                    weight=c.hand_position_weight, kp=c.hand_position_kp)
             for h in HANDS
         }
+        world = robot.plant.world_frame()
+        self.clearance_tasks = {
+            h: RelativeDistanceTask(
+                robot.frame(h), [0.0, 0.0, 0.0], floor, world, [0.0, 0.0, 0.0], floor,
+                name=f"{h}_clearance", weight=c.clearance_weight, kp=c.clearance_kp)
+            for h in HANDS
+        }
         self.distance = RelativeDistanceTask(
             robot.frame("r_hand"), [0.0, 0.0, 0.0], floor,
             robot.frame("l_hand"), [0.0, 0.0, 0.0], floor, name="hands_relative_distance",
@@ -155,10 +168,32 @@ class Reshaper:
                 task.set_target_point_W(hand_plan.bip_W)
                 surfaces[hand_plan.hand] = s
                 tasks.append(task)
+                clearance = self._clearance_task(hand_plan, s)
+                if clearance is not None:
+                    tasks.append(clearance)
             if len(surfaces) == 2:
                 self.distance.set_surfaces(surfaces["r_hand"], surfaces["l_hand"])
                 tasks.append(self.distance)
         return tasks
+
+    def _clearance_task(self, hand_plan, s):
+        """The hand's clearance task while it is not yet over its raised surface."""
+        from fall_diagram.landing import closest_point
+
+        surface = self.surfaces[hand_plan.surface_index]
+        n = np.asarray(surface.normal_W, dtype=float)
+        if float(n @ (surface.vertices_W[0] - np.array([0, 0, self.floor_height]))) <= 0.01 \
+                and abs(n[2]) > 0.9:
+            return None  # the floor (or a surface at its height): nothing to clear
+        p = self.robot.frame(hand_plan.hand).CalcPoseInWorld(self.context).translation()
+        d = p - closest_point(surface, p)
+        if np.linalg.norm(d - (d @ n) * n) < 0.02:
+            return None  # over the surface: the relative-distance task brings it down
+        task = self.clearance_tasks[hand_plan.hand]
+        task.set_surfaces(s, s)
+        task.p2_B = np.asarray(hand_plan.bip_W, dtype=float)  # a world point on the plane
+        task.target = self.config.raised_surface_clearance
+        return task
 
     def _surface_normal(self, plan, hand_plan) -> np.ndarray:
         return np.asarray(self.surfaces[hand_plan.surface_index].normal_W, dtype=float)

@@ -107,3 +107,20 @@ def test_failing_preimpact_qp_holds_references_and_the_fall_goes_on():
     q_ref = r.logs["q_ref"]
     for k in failed[1:]:
         np.testing.assert_array_equal(q_ref[k], q_ref[k - 1])
+
+
+def test_table_fall_lands_the_hands_on_the_table_top():
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "fall_table.yaml")
+    r = run(s, "adaptive", duration=0.8, record=False)
+    m = r.metrics
+    assert {v["surface"] for v in m["landing_plan"]["hands"].values()} == {"table/top"}
+    table = s.environment.boxes[0]
+    x_near = table.center[0] - table.size[0] / 2
+    top = table.center[2] + table.size[2] / 2
+    hands = _hands_at_first_hand_impact(r)
+    assert hands is not None
+    for p in hands:
+        assert p[0] > x_near + 0.05  # over the top, not against the near face
+        assert p[2] > top  # the pad's centre above the top: it rests on it

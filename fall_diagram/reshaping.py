@@ -38,8 +38,8 @@ class ReshapingConfig:
     # False = back.
     front: Optional[bool] = None
     # Vector orientation task (eqs. 3-5): torso lateral axis _|_ fall direction.
-    orientation_weight: float = 10.0
-    orientation_kp: float = 40.0
+    orientation_weight: float = 100.0
+    orientation_kp: float = 100.0
     # Hands' positions in their surfaces' frames, x and y (IV-C.3), towards the BIPs.
     hand_position_weight: float = 30.0
     hand_position_kp: float = 100.0

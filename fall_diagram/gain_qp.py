@@ -611,7 +611,7 @@ class GainQp:
     def _solve(self, ctx, contact_points, q_ref, v_ref, q_posture, com_target, t0):
         cfg = self.config
         plant = self.plant
-        na, nv = self.na, self.nv
+        na = self.na
         # ---------------- inputs
         try:
             contact_points = list(contact_points)

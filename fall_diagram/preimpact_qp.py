@@ -564,7 +564,7 @@ class PreImpactQp:
     def _solve(self, ctx, contact_points, tasks, pairs, query_object, t0):
         cfg = self.config
         plant = self.plant
-        nv, na = self.nv, self.na
+        nv = self.nv
         W = self._world
         # ---------------- inputs
         try:

@@ -303,6 +303,14 @@ def _type_name(t) -> str:
     return getattr(t, "__name__", str(t))
 
 
+def _looks_like_float(text: str) -> bool:
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
 def check_against_schema(value: Any, schema, path: str) -> str | None:
     """The first mismatch between raw YAML data and a schema type, as a message naming the
     dotted field path; None when the data fits. Drake's loader checks the same, but its
@@ -345,6 +353,11 @@ def check_against_schema(value: Any, schema, path: str) -> str | None:
         return None
     if schema is float:
         ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if ok and not math.isfinite(value):
+            return f"{where}: expected a finite number, got {value!r}"
+        if not ok and isinstance(value, str) and _looks_like_float(value):
+            return (f"{where}: expected a number, got the text {value!r} (YAML reads an "
+                    f"exponent without a sign and a dot as text: write e.g. 1.0e+6)")
         return None if ok else f"{where}: expected a number, got {value!r}"
     if schema is int:
         ok = isinstance(value, int) and not isinstance(value, bool)

@@ -219,7 +219,6 @@ def test_joint_limits_respected(plant, mode):
     ctx = plant.CreateDefaultContext()
     tipping_state(plant, ctx, joints=dict(R_ELBOW_P=0.0, L_SHOULDER_R=-0.1),
                   joint_velocities=dict(R_ELBOW_P=1.5, L_SHOULDER_R=-1.0))
-    na = plant.num_actuators()
     q = plant.GetPositions(ctx)
     v = plant.GetVelocities(ctx)
     names = [plant.get_joint_actuator(i).joint().name()

@@ -55,6 +55,12 @@ def write(tmp_path: Path, text: str) -> Path:
         ("s:\n  plant: {time_step: 0.001}\n  controller: {control_period: 0.0025}\n",
          "whole multiple"),
         ("s:\n  duration: -1\n", "duration"),
+        ("s:\n  initial: {base_velocity: [.nan, 0.0, 0.0]}\n",
+         "field 'initial.base_velocity[0]': expected a finite number"),
+        ("s:\n  environment: {boxes: [{name: t, sise: [1.0, 1.0, 1.0]}]}\n",
+         "unknown field 'environment.boxes[0].sise'"),
+        ("s:\n  pushes: [{body: torso, force: [1.0, 2.0]}]\n", "pushes[0].force"),
+        ("s:\n  environment: {floor_stiffness: 1e6}\n", "write e.g. 1.0e+6"),
     ],
 )
 def test_bad_input_names_file_and_field(tmp_path, text, expected):
@@ -106,3 +112,21 @@ def test_cli_error_is_one_line_without_traceback(tmp_path):
 def test_missing_scenario_file():
     with pytest.raises(ScenarioError, match="no such scenario file"):
         load_scenario(REPO / "scenarios" / "nope.yaml")
+
+
+def test_diverging_simulation_names_the_time(tmp_path):
+    """A push of 1e300 N makes the state non-finite: a one-line error naming the time."""
+    path = write(tmp_path, """s:
+  duration: 0.3
+  initial: {drop_height: 0.0}
+  recording: {enabled: false}
+  pushes:
+  - {body: torso, force: [1.0e+300, 0.0, 0.0], start: 0.1, duration: 0.1}
+""")
+    proc = subprocess.run(
+        [sys.executable, "-m", "fall_diagram.cli", "run", str(path), "--out", str(tmp_path)],
+        capture_output=True, text=True, cwd=REPO,
+    )
+    assert proc.returncode == 1
+    assert "Traceback" not in proc.stderr
+    assert "t = 0.1" in proc.stderr and proc.stderr.strip().count("\n") == 0

@@ -51,6 +51,7 @@ from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex
 from pydrake.solvers import MathematicalProgram
 
 from fall_diagram.qp_common import (  # noqa: F401 - available_solvers is public API here
+    QpSolverConfig,
     available_solvers,
     make_solver,
     resolve_solver_name,
@@ -73,7 +74,7 @@ __all__ = [
 
 
 @dataclasses.dataclass
-class GainQpConfig:
+class GainQpConfig(QpSolverConfig):
     """Every weight, bound and solver option of the gain QP (SI units)."""
 
     # Number of generators of the linearized friction cone per contact point (Ng).
@@ -143,27 +144,9 @@ class GainQpConfig:
     regularization: float = 1e-8
     # "full" (the paper's X = (qdd, lambda, K, B), default) or "reduced" (qdd eliminated).
     formulation: str = "full"
-    # Add joint damping (d * v) from the model to C.
-    include_joint_damping: bool = True
-    # Warm-start the solver with the previous solution of the same program.
-    warm_start: bool = True
-    # Solver: "auto" (DAQP where available, else Clarabel), "clarabel", "osqp", "daqp" (drake >= 1.52), "scs", "gurobi", "mosek", or the
-    # (slow) NLP solvers "snopt", "ipopt", "nlopt"; whichever is available and enabled.
-    # (Drake's Clp returned wrong optima on this QP: not offered.)
+    # Solver (the QpSolverConfig fields follow); the library default is Clarabel, the
+    # scenario's "auto".
     solver: str = "clarabel"
-    # Solver option overrides {name: value}, passed to SolverOptions for the chosen solver
-    # (write floats with a decimal point: ints and floats are different option types).
-    solver_options: dict[str, Union[int, float, str]] = dataclasses.field(
-        default_factory=dict
-    )
-    # Use the built-in per-solver defaults (tolerances tuned for this problem) before the
-    # overrides above.
-    use_tuned_solver_defaults: bool = True
-    # A "solved" answer whose worst constraint violation, relative to (1 + |bound|), exceeds
-    # this is reported as success=False, status "inaccurate"; None = no check.
-    violation_tolerance: Optional[float] = 1e-4
-    # Number of contact configurations whose program is kept in the cache (LRU).
-    max_cached_programs: int = 16
 
 
 @dataclasses.dataclass

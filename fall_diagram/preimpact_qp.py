@@ -48,7 +48,12 @@ from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex, Join
 from pydrake.solvers import MathematicalProgram
 
 from fall_diagram.gain_qp import ContactPoint, friction_cone_generators
-from fall_diagram.qp_common import available_solvers, make_solver, solve_program  # noqa: F401
+from fall_diagram.qp_common import (  # noqa: F401 - available_solvers re-exported
+    QpSolverConfig,
+    available_solvers,
+    make_solver,
+    solve_program,
+)
 from fall_diagram.tasks import Task
 
 __all__ = [
@@ -69,7 +74,7 @@ _kV = JacobianWrtVariable.kV
 
 
 @dataclasses.dataclass
-class PreImpactQpConfig:
+class PreImpactQpConfig(QpSolverConfig):
     """Every weight, bound and option of the pre-impact QP (SI units)."""
 
     # "eliminated" (x = (qdd, lambda), tau substituted), "tau" (x = (qdd, tau, lambda)) or
@@ -142,24 +147,7 @@ class PreImpactQpConfig:
     # limits_relaxed = True and status "<status>_limits_relaxed". False: the paper's hard
     # constraints, the tick fails.
     relax_limits_on_failure: bool = True
-    # Add joint damping (d * v) from the model to C.
-    include_joint_damping: bool = True
-    # Warm-start the solver with the previous solution of the same program.
-    warm_start: bool = True
-    # Solver: "auto" (DAQP where available (drake >= 1.52), else Clarabel), "clarabel",
-    # "osqp", "daqp", "scs", "gurobi", "mosek", ... (gain_qp.available_solvers()).
-    solver: str = "auto"
-    # Solver option overrides {name: value} (floats with a decimal point).
-    solver_options: dict[str, Union[int, float, str]] = dataclasses.field(
-        default_factory=dict
-    )
-    # Use the gain QP's per-solver tuned defaults before the overrides above.
-    use_tuned_solver_defaults: bool = True
-    # A "solved" answer whose worst constraint violation, relative to 1 + |value|, exceeds
-    # this is reported as success=False, status "inaccurate"; None = no check.
-    violation_tolerance: Optional[float] = 1e-4
-    # Number of structures whose program is kept in the cache (LRU).
-    max_cached_programs: int = 16
+    # (the solver fields: QpSolverConfig, solver "auto" by default)
 
 
 @dataclasses.dataclass

@@ -1,11 +1,40 @@
 """Solver plumbing shared by the gain QP and the pre-impact QP: solver choice and options,
 one solver call on a cached program with warm start and a check of the answer."""
 
+import dataclasses
 import time
+from typing import Optional, Union
 
 import numpy as np
 import pydrake.solvers as _ps
 from pydrake.solvers import SolutionResult, SolverOptions
+
+@dataclasses.dataclass
+class QpSolverConfig:
+    """Solver fields common to GainQpConfig and PreImpactQpConfig (flat in their YAML)."""
+
+    # Add joint damping (d * v) from the model to C.
+    include_joint_damping: bool = True
+    # Warm-start the solver with the previous solution of the same program.
+    warm_start: bool = True
+    # Solver: "auto" (DAQP where available, drake >= 1.52, else Clarabel), "clarabel",
+    # "osqp", "daqp", "scs", "gurobi", "mosek", or the (slow) NLP solvers "snopt",
+    # "ipopt", "nlopt"; whichever is available and enabled (available_solvers()).
+    # (Drake's Clp returned wrong optima on these QPs: not offered.)
+    solver: str = "auto"
+    # Solver option overrides {name: value}, passed to SolverOptions for the chosen solver
+    # (write floats with a decimal point: ints and floats are different option types).
+    solver_options: dict[str, Union[int, float, str]] = dataclasses.field(
+        default_factory=dict
+    )
+    # Use the built-in per-solver defaults (TUNED_DEFAULTS) before the overrides above.
+    use_tuned_solver_defaults: bool = True
+    # A "solved" answer whose worst constraint violation, relative to 1 + |value|, exceeds
+    # this is reported as success=False, status "inaccurate"; None = no check.
+    violation_tolerance: Optional[float] = 1e-4
+    # Number of programs (contact configurations / structures) kept in the cache (LRU).
+    max_cached_programs: int = 16
+
 
 SOLVER_CLASSES = {
     "clarabel": "ClarabelSolver",

@@ -413,8 +413,9 @@ def validate_scenario(s: Scenario, where: str) -> None:
     _check(c.impact_force_threshold > 0, where, "controller.impact_force_threshold", "must be > 0")
     _check(c.adaptive_k_max_stiff_ratio > 0, where, "controller.adaptive_k_max_stiff_ratio",
            "must be > 0")
-    _check(0 < c.adaptive_b_max_stability_ratio <= 1, where,
-           "controller.adaptive_b_max_stability_ratio", "must be in (0, 1]")
+    _check(c.adaptive_b_max_stability_ratio > 0, where,
+           "controller.adaptive_b_max_stability_ratio", "must be > 0 (above 1 the explicit PD "
+           "may be unstable at the plant step)")
     for name, scope in (("oneshot", c.oneshot.scope), ("zero", c.zero.scope)):
         _check(scope in ("all", "chains"), where, f"controller.{name}.scope", "'all' or 'chains'")
     _check(

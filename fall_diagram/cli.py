@@ -1,4 +1,5 @@
-"""`fall-diagram run|compare FILE`: simulate scenarios and compare gain strategies."""
+"""`fall-diagram run|compare FILE`: simulate scenarios and compare gain strategies;
+`fall-diagram sweep CAMPAIGN` and `report DIR`: campaigns of many falls."""
 
 from __future__ import annotations
 
@@ -6,7 +7,13 @@ import argparse
 import sys
 from pathlib import Path
 
+from fall_diagram.campaign.engines import EngineError, make_engine
+from fall_diagram.campaign.report import write_report
+from fall_diagram.campaign.spec import load_campaign
+from fall_diagram.campaign.sweep import run_campaign
+from fall_diagram.plots import plot_all
 from fall_diagram.scenario import METHODS, ScenarioError, load_scenario
+from fall_diagram.simulate import OutputError, SimulationError, check_writable, run, stderr_progress
 
 # Columns of comparison.md: (metrics key, header, format).
 TABLE = (
@@ -66,28 +73,55 @@ def comparison_table(all_metrics: dict[str, dict]) -> str:
     return "\n".join([header, rule, *rows]) + "\n"
 
 
+def _f(value, spec: str = ".3f", unit: str = "") -> str:
+    """A number for the summary, or "n/a" for a metric that does not apply (None)."""
+    if value is None:
+        return "n/a"
+    return f"{value:{spec}}{unit}"
+
+
 def _summary(m: dict) -> str:
     imp = m.get("impact_time_s")
+    if imp is None:
+        first = "  no impact"
+    else:
+        first = (f"  first impact: {m.get('first_impact_body')} at {imp:.4f} s, "
+                 f"{_f(m.get('impact_speed_mps'), '.2f')} m/s")
     lines = [
         f"scenario {m['scenario']}  method {m['method']}",
-        f"  first impact: {m.get('first_impact_body')} at "
-        + (f"{imp:.4f} s, {m['impact_speed_mps']:.2f} m/s" if imp is not None else "none"),
-        f"  peak IMU a_z {m['peak_imu_accel_z_mps2']:.0f} m/s^2 "
-        f"(10 ms avg {m['peak_imu_accel_z_filtered_mps2']:.0f}), "
-        f"peak jerk {m['peak_imu_jerk_mps3']:.0f} m/s^3",
+        first,
+        f"  peak IMU a_z {_f(m['peak_imu_accel_z_mps2'], '.0f')} m/s^2 "
+        f"(10 ms avg {_f(m['peak_imu_accel_z_filtered_mps2'], '.0f')}, after the first 10 ms "
+        f"{_f(m.get('peak_imu_accel_z_filtered_after_10ms_mps2'), '.0f')}), "
+        f"peak jerk {_f(m['peak_imu_jerk_mps3'], '.0f')} m/s^3",
         f"  min joint-limit margin {m['min_joint_limit_margin_rad']:.3f} rad "
-        f"({m['min_joint_limit_margin_joint']}), time at a limit {m['time_at_joint_limit_s']:.3f} s",
+        f"({m['min_joint_limit_margin_joint']}), time at a limit {m['time_at_joint_limit_s']:.3f} s, "
+        f"{m['stop_arrivals']} stop arrivals"
+        + (f" (fastest {m['max_stop_arrival_joint']} at "
+           f"{m['max_stop_arrival_speed_radps']:.2f} rad/s)" if m["stop_arrivals"] else ""),
         f"  max tau_cmd/tau_max {m['max_torque_ratio']:.2f} ({m['max_torque_ratio_joint']}), "
         f"saturated fraction {m['torque_saturated_fraction']:.3f}",
     ]
+    outcome = [f"final torso tilt {m['final_torso_tilt_rad']:.2f} rad"]
+    if m.get("toppled") is not None:
+        outcome.append("toppled" if m["toppled"] else "did not topple")
+    outcome.append(f"at rest {_f(m['time_to_rest_s'], '.2f')} s after the first impact"
+                   if m.get("at_rest_at_end") else "not at rest at the end")
+    if m.get("head_contact"):
+        outcome.append(f"HEAD CONTACT at {_f(m.get('head_impact_speed_mps'), '.2f')} m/s")
+    if m.get("torso_contact"):
+        outcome.append(f"torso/pelvis contact at {_f(m.get('torso_impact_speed_mps'), '.2f')} m/s")
+    lines.append("  " + ", ".join(outcome))
     if m.get("fall_detected"):
         plan = m.get("landing_plan") or {}
         hands = plan.get("hands") or {}
+        direction = m.get("fall_direction") or [float("nan")] * 2
         lines.append(
             f"  fall detected at {m['detection_time_s']:.3f} s, direction "
-            f"({m['fall_direction'][0]:.2f}, {m['fall_direction'][1]:.2f}); "
-            + ("front" if plan.get("front") else "back") + " fall, landing on "
-            + ", ".join(sorted({v["surface"] for v in hands.values()}) or ["-"]))
+            f"({direction[0]:.2f}, {direction[1]:.2f}); "
+            + ("no landing plan" if not plan else (
+                ("front" if plan.get("front") else "back") + " fall, landing on "
+                + ", ".join(sorted({v["surface"] for v in hands.values()}) or ["-"]))))
         d = m.get("first_hand_contact_to_bip_m") or {}
         if d:
             lines.append("  hands' first contact to BIP: " + ", ".join(
@@ -95,19 +129,23 @@ def _summary(m: dict) -> str:
         if m.get("torso_orientation_error_at_impact_rad") is not None:
             lines.append(f"  torso orientation error at impact "
                          f"{m['torso_orientation_error_at_impact_rad']:.3f} rad, impact spread "
-                         f"{m.get('impact_spread_s', 0.0):.3f} s")
+                         f"{_f(m.get('impact_spread_s'))} s")
         if "preimpact_qp_ticks" in m:
             lines.append(f"  pre-impact QP: {m['preimpact_qp_ticks']} ticks, "
                          f"{m['preimpact_qp_failures']} failures, "
                          f"{m['preimpact_qp_limits_relaxed']} with limits relaxed")
+    elif m.get("fall_detected") is False:
+        lines.append("  no fall detected")
     if "qp_failures" in m:
-        lines.append(
-            f"  QP: {m['qp_failures']} failures, solve median {m['qp_solve_ms_median']:.3f} ms,"
-            f" tick median {m['qp_tick_ms_median']:.3f} ms"
-        )
+        if m.get("qp_ticks"):
+            lines.append(
+                f"  QP: {m['qp_ticks']} ticks, {m['qp_failures']} failures, solve median "
+                f"{_f(m['qp_solve_ms_median'])} ms, tick median {_f(m['qp_tick_ms_median'])} ms")
+        else:
+            lines.append("  QP: no ticks (no impact)")
     lines.append(
         f"  {m['sim_time_s']:.2f} s simulated in {m['wall_time_s']:.1f} s "
-        f"(real-time factor {m['realtime_factor']:.2f})"
+        f"(real-time factor {_f(m['realtime_factor'], '.2f')})"
     )
     return "\n".join(lines)
 
@@ -117,8 +155,6 @@ def _out_dir(args, scenario) -> Path:
 
 
 def cmd_run(args) -> int:
-    from fall_diagram.simulate import run, stderr_progress
-
     scenario = load_scenario(args.file, args.scenario)
     method = args.method or scenario.controller.method
     out = _out_dir(args, scenario)
@@ -130,15 +166,13 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from fall_diagram.plots import plot_all
-    from fall_diagram.simulate import run, stderr_progress
-
     scenario = load_scenario(args.file, args.scenario)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     for m in methods:
         if m not in METHODS:
             raise ScenarioError(f"--methods: '{m}' is not one of {', '.join(METHODS)}")
     out = _out_dir(args, scenario)
+    check_writable(out)
     runs = {}
     for method in methods:
         runs[method] = run(scenario, method, out / method, progress=stderr_progress(method),
@@ -159,6 +193,32 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    campaign = load_campaign(args.file, args.campaign)
+    engine = make_engine(args.backend, args.workers, args.ray_address)
+    out = Path(args.out) if args.out else Path("out") / "campaigns" / campaign.name
+    check_writable(out)
+    try:
+        manifest = run_campaign(campaign, out, engine, resume=args.resume,
+                                retry_failed=args.retry_failed, limit=args.limit,
+                                keep_logs=args.keep_logs)
+    except FileExistsError as e:
+        raise OutputError(str(e)) from None
+    report = write_report(out)
+    session = manifest["sessions"][-1]
+    print(f"campaign {campaign.name}: {session['runs_done']} runs done "
+          f"({session['failed']} not ok), {session['skipped_finished']} already finished, "
+          f"in {session['wall_time_s'] / 60:.1f} min")
+    print(f"wrote {out}/results.parquet, {report}, and {out}/runs/<run>/")
+    return 0
+
+
+def cmd_report(args) -> int:
+    report = write_report(Path(args.dir))
+    print(f"wrote {report}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fall-diagram",
@@ -176,23 +236,45 @@ def build_parser() -> argparse.ArgumentParser:
         else:
             s.add_argument("--methods", default=",".join(METHODS),
                            help=f"comma-separated methods (default: {','.join(METHODS)})")
+    s = sub.add_parser("sweep", help="run a campaign of many falls (docs/campaigns.md)")
+    s.add_argument("file", help="campaign YAML file")
+    s.add_argument("--campaign", help="campaign name in the file (needed if it has several)")
+    s.add_argument("--workers", type=int, help="runs in parallel (local default 1; ray "
+                   "default: the local instance's 1, or the cluster's CPUs)")
+    s.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local process pool (default) or Ray")
+    s.add_argument("--ray-address", help="join this Ray cluster (default: start a local one)")
+    s.add_argument("--out", help="output directory (default: out/campaigns/<campaign>)")
+    s.add_argument("--resume", action="store_true",
+                   help="skip the runs that already have a folder in --out")
+    s.add_argument("--retry-failed", action="store_true",
+                   help="with --resume: run again the runs that did not finish ok")
+    s.add_argument("--limit", type=int, help="only the first N runs (in campaign order)")
+    s.add_argument("--keep-logs", action="store_true", help="write each run's log.npz")
+    s = sub.add_parser("report", help="rebuild a campaign's report from its results.parquet")
+    s.add_argument("dir", help="the campaign's output directory")
     return p
+
+
+COMMANDS = {"run": cmd_run, "compare": cmd_compare, "sweep": cmd_sweep, "report": cmd_report}
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return cmd_run(args) if args.command == "run" else cmd_compare(args)
-    except ScenarioError as e:
+        if getattr(args, "limit", None) is not None and args.limit < 1:
+            raise ScenarioError("--limit: must be >= 1")
+        if getattr(args, "workers", None) is not None and args.workers < 1:
+            raise ScenarioError("--workers: must be >= 1")
+        if getattr(args, "retry_failed", False) and not args.resume:
+            raise ScenarioError("--retry-failed needs --resume")
+        return COMMANDS[args.command](args)
+    except (ScenarioError, OutputError, EngineError, FileNotFoundError) as e:
         print(f"fall-diagram: error: {e}", file=sys.stderr)
         return 2
-    except Exception as e:  # SimulationError and friends: one line, no traceback
-        from fall_diagram.simulate import SimulationError
-
-        if isinstance(e, SimulationError):
-            print(f"fall-diagram: error: {e}", file=sys.stderr)
-            return 1
-        raise
+    except SimulationError as e:  # one line, no traceback
+        print(f"fall-diagram: error: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

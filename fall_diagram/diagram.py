@@ -31,6 +31,7 @@ from fall_diagram.systems.impact_monitor import ImpactMonitor
 from fall_diagram.systems.fall_detector import FallDetector
 from fall_diagram.systems.pd_actuator import PdActuator
 from fall_diagram.systems.pushes import Pushes
+from fall_diagram.systems.rest_detector import RestDetector
 
 GRAVITY = 9.81
 
@@ -52,6 +53,7 @@ class FallDiagram:
     x0: np.ndarray
     surfaces: list = dc.field(default_factory=list)
     detector: FallDetector | None = None
+    rest: RestDetector | None = None
     meshcat: Meshcat | None = None
     visualizer: MeshcatVisualizer | None = None
 
@@ -314,6 +316,12 @@ def MakeFallDiagram(
             raise ScenarioError(f"scenario '{scenario.name}': field "
                                 f"'controller.reshaping.self_collision_pairs': {e}") from None
 
+    last_push_end = max((p.start + p.duration for p in scenario.pushes), default=0.0)
+    rest = builder.AddNamedSystem("rest_detector", RestDetector(
+        robot, scenario.stop_at_rest, scenario.controller.control_period, last_push_end))
+    builder.Connect(state, rest.GetInputPort("state"))
+    builder.Connect(monitor.GetOutputPort("impact_times"), rest.GetInputPort("impact_times"))
+
     imu = builder.AddNamedSystem(
         "waist_imu",
         Accelerometer(robot.body(IMU_BODY), RigidTransform(IMU_OFFSET), [0.0, 0.0, -GRAVITY]),
@@ -345,6 +353,9 @@ def MakeFallDiagram(
     log("impact_times", monitor.GetOutputPort("impact_times"))
     log("fall_state", detector.GetOutputPort("fall_state"))
     period = scenario.controller.control_period
+    sink = LogVectorOutput(rest.GetOutputPort("rest_state"), builder, period)
+    sink.set_name("log_rest_state")
+    loggers["rest_state"] = sink
     if landing is not None:  # the plan is computed on demand: log it at the control rate
         sink = LogVectorOutput(landing.GetOutputPort("landing_vector"), builder, period)
         sink.set_name("log_landing")
@@ -369,6 +380,6 @@ def MakeFallDiagram(
     return FallDiagram(
         diagram=diagram, plant=plant, scene_graph=scene_graph, robot=robot,
         controller=controller, monitor=monitor, pd=pd, loggers=loggers, scenario=scenario,
-        method=method, x0=x0, surfaces=surfaces, detector=detector, meshcat=meshcat,
+        method=method, x0=x0, surfaces=surfaces, detector=detector, rest=rest, meshcat=meshcat,
         visualizer=visualizer,
     )

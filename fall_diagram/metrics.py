@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fall_diagram.systems.rest_detector import REST
+
 # A joint is "at its limit" when closer than this to a position limit (rad): the mechanical
 # stop of the simulation is a stiff constraint that the joint may slightly overrun.
 LIMIT_TOLERANCE_RAD = 0.02
@@ -12,6 +14,21 @@ LIMIT_TOLERANCE_RAD = 0.02
 FILTER_WINDOW_S = 0.010
 # Start of the "after the impact transient" window, after the first impact (s).
 POST_IMPACT_SKIP_S = 0.010
+# A joint that enters the LIMIT_TOLERANCE_RAD band of a limit faster than this (rad/s)
+# arrives at its mechanical stop; slower, it rests against it.
+STOP_ARRIVAL_SPEED_RADPS = 0.2
+# Torso tilt from vertical (rad) above which a feet-first landing has toppled.
+TOPPLE_TILT_RAD = 1.0
+# Motor joints whose stop arrivals count as the legs' and torso's.
+LEG_TORSO_GROUPS = ("HIP", "KNEE", "ANKLE", "CHEST")
+# Metrics that measure the machine, not the fall: the only keys that may differ between
+# two runs of the same resolved scenario.
+TIMING_KEYS = ("wall_time_s", "realtime_factor")
+TIMING_SUFFIXES = ("_ms_median", "_ms_p99")
+
+
+def is_timing_key(key: str) -> bool:
+    return key in TIMING_KEYS or key.endswith(TIMING_SUFFIXES)
 
 
 def moving_average(x: np.ndarray, window: int) -> np.ndarray:
@@ -76,12 +93,14 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     # The same peaks from 10 ms after the first impact on: the foot's stop on its pad in
     # the first milliseconds is the same for every method (no gain acts before the first
     # tick), and it dominates the peaks above.
+    m["peak_imu_accel_z_filtered_after_10ms_mps2"] = None
+    m["peak_imu_jerk_after_10ms_mps3"] = None
     if m["impact_time_s"] is not None:
         late = t > m["impact_time_s"] + POST_IMPACT_SKIP_S
-        m["peak_imu_accel_z_filtered_after_10ms_mps2"] = _peak_abs(a_f[late, 2])
-        m["peak_imu_jerk_after_10ms_mps3"] = (
-            float(np.max(np.linalg.norm(jerk[late], axis=1))) if np.any(late) else 0.0
-        )
+        if np.any(late):
+            m["peak_imu_accel_z_filtered_after_10ms_mps2"] = _peak_abs(a_f[late, 2])
+            m["peak_imu_jerk_after_10ms_mps3"] = float(np.max(np.linalg.norm(jerk[late],
+                                                                             axis=1)))
 
     margin = np.minimum(q - robot.lower, robot.upper - q)
     per_joint = margin.min(axis=0)
@@ -104,10 +123,14 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
 
     f = logs["contact_forces"]
     m["peak_contact_force_N"] = {
-        n: float(v) for n, v in zip(names + ["other"], f.max(axis=0))
+        n: float(v) for n, v in zip(robot.contact_force_names, f.max(axis=0))
     }
+    robot_bodies = robot.contact_force_names
+    k_max = int(np.argmax(f.max(axis=0))) if len(f) else 0
+    m["peak_contact_force_max_N"] = float(f.max()) if len(f) else 0.0
+    m["peak_contact_force_body"] = robot_bodies[k_max] if len(f) and f.max() > 0 else None
     m["contact_impulse_Ns"] = {
-        n: float(v) for n, v in zip(names + ["other"], f.sum(axis=0) * dt)
+        n: float(v) for n, v in zip(robot.contact_force_names, f.sum(axis=0) * dt)
     }
 
     if "fall_state" in logs and len(logs["fall_state"]):
@@ -127,8 +150,9 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
         ms = logs["preimpact_status"][rows, 3]
         m["preimpact_qp_tick_ms_median"] = float(np.median(ms)) if len(ms) else None
         m["preimpact_qp_tick_ms_p99"] = float(np.percentile(ms, 99)) if len(ms) else None
-    if touched:
-        m["impact_spread_s"] = float(max(touched.values()) - min(touched.values()))
+    m["impact_spread_s"] = (float(max(touched.values()) - min(touched.values()))
+                            if touched else None)
+    m.update(_outcome_metrics(fall, logs, m, touched))
     if "qp_status" in logs:
         m.update(fall.controller.status_metrics(logs))
 
@@ -142,6 +166,105 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     )
     m["control_period_s"] = scenario.controller.control_period
     return m
+
+
+def stop_arrivals(q: np.ndarray, v: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                  tolerance: float = LIMIT_TOLERANCE_RAD,
+                  min_speed: float = STOP_ARRIVAL_SPEED_RADPS) -> list[tuple[int, int, float]]:
+    """Arrivals at a position limit: (sample, joint, speed) for every sample at which a
+    joint enters the `tolerance` band of one of its limits while moving towards it faster
+    than `min_speed` (its speed at the sample before). A joint resting at a limit, or
+    starting there, makes no arrival. q, v: (samples, joints)."""
+    out = []
+    if len(q) < 2:
+        return out
+    for margin, towards in ((q - lower, -v), (upper - q, v)):
+        at = margin < tolerance
+        k, j = np.nonzero(at[1:] & ~at[:-1])
+        speed = towards[k, j]  # sample k is the last one outside the band
+        keep = speed > min_speed
+        out += [(int(a) + 1, int(b), float(c)) for a, b, c in zip(k[keep], j[keep], speed[keep])]
+    return sorted(out)
+
+
+def _speed_at(fall, x: np.ndarray, body) -> float:
+    ctx = fall.plant.CreateDefaultContext()
+    fall.plant.SetPositionsAndVelocities(ctx, fall.robot.model_instance, x)
+    return float(np.linalg.norm(body.EvalSpatialVelocityInWorld(ctx).translational()))
+
+
+def _outcome_metrics(fall, logs: dict, m: dict, touched: dict) -> dict:
+    """How the fall ended: toppled, at rest, stop arrivals, head and torso contacts."""
+    robot, scenario = fall.robot, fall.scenario
+    t, x = logs["t"], logs["state"]
+    out: dict = {}
+    ctx = fall.plant.CreateDefaultContext()
+    fall.plant.SetPositionsAndVelocities(ctx, robot.model_instance, x[-1])
+    R_WT = robot.body("torso").EvalPoseInWorld(ctx).rotation().matrix()
+    tilt = float(np.arccos(np.clip(R_WT[2, 2], -1.0, 1.0)))
+    out["final_torso_tilt_rad"] = tilt
+    out["final_base_height_m"] = float(robot.root.EvalPoseInWorld(ctx).translation()[2]
+                                       - scenario.environment.floor_height)
+    # toppled applies to feet-first landings: the first impact is a sole (or there is no
+    # impact at all: a robot that stood its push) and no fall was detected before it
+    first = m.get("first_impact_body")
+    t_first = m.get("impact_time_s")
+    detected = m.get("detection_time_s")
+    feet_first = (first is None or first.endswith("sole")) and (
+        detected is None or (t_first is not None and detected >= t_first))
+    out["feet_first"] = bool(feet_first)
+    out["toppled"] = bool(tilt > TOPPLE_TILT_RAD) if feet_first else None
+
+    rest = logs["rest_state"][-1] if len(logs.get("rest_state", ())) else None
+    settle = scenario.stop_at_rest.settle_time
+    t_end = float(t[-1]) if len(t) else 0.0
+    rested = rest is not None and rest[REST["rest_since"]] >= 0 and (
+        t_end - rest[REST["rest_since"]] >= settle - 1e-6 or rest[REST["settled_at"]] >= 0)
+    out["at_rest_at_end"] = bool(rested)
+    out["time_to_rest_s"] = (float(rest[REST["rest_since"]] - (t_first or 0.0))
+                             if rested else None)
+
+    q = x[:, robot.q_index]
+    v = x[:, fall.plant.num_positions() + robot.v_index]
+    arrivals = stop_arrivals(q, v, robot.lower, robot.upper)
+    out["stop_arrivals"] = len(arrivals)
+    per_joint: dict[str, int] = {}
+    for _, j, _ in arrivals:
+        per_joint[robot.motors[j]] = per_joint.get(robot.motors[j], 0) + 1
+    out["stop_arrivals_per_joint"] = per_joint
+    out["stop_arrivals_legs_torso"] = int(sum(
+        n for joint, n in per_joint.items() if any(g in joint for g in LEG_TORSO_GROUPS)))
+    fastest = max(arrivals, key=lambda a: a[2]) if arrivals else None
+    out["max_stop_arrival_speed_radps"] = fastest[2] if fastest else None
+    out["max_stop_arrival_joint"] = robot.motors[fastest[1]] if fastest else None
+
+    # head, torso and pelvis: first contact and the body's speed at the sample before
+    f = logs["contact_forces"]
+    threshold = scenario.controller.impact_force_threshold
+    names = robot.contact_force_names
+    contact_times = {}
+    speeds = {}
+    for name, body in robot.guard_bodies:
+        hit = np.flatnonzero(f[:, names.index(name)] > threshold)
+        if len(hit):
+            k = int(hit[0])
+            contact_times[name] = float(t[k])
+            speeds[name] = _speed_at(fall, x[max(k - 1, 0)], body)
+    hit = np.flatnonzero(f[:, names.index("other")] > threshold)
+    if len(hit):
+        contact_times["other"] = float(t[int(hit[0])])
+    out["guard_contact_times_s"] = contact_times
+    out["head_contact"] = "head" in contact_times
+    out["head_impact_speed_mps"] = speeds.get("head")
+    trunk = [n for n in ("torso", "pelvis") if n in contact_times]
+    out["torso_contact"] = bool(trunk)
+    first_trunk = min(trunk, key=contact_times.get) if trunk else None
+    out["torso_impact_speed_mps"] = speeds.get(first_trunk) if first_trunk else None
+    everything = {**touched, **contact_times}
+    first_contact = min(everything, key=everything.get) if everything else None
+    out["first_contact_body"] = first_contact
+    out["first_contact_time_s"] = everything[first_contact] if first_contact else None
+    return out
 
 
 HANDS = ("r_hand", "l_hand")

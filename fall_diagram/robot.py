@@ -81,6 +81,10 @@ HRP4_IMPACT_BODIES = (
     ImpactBodySpec("l_hand", "l_wrist", "left_arm", tuple(HRP4_CHAINS["left_arm"])),
 )
 
+# Bodies that must not hit anything in a fall: watched (contact force, first contact, speed)
+# but never compliance impact bodies. (name in logs and metrics, HRP-4 link.)
+HRP4_GUARD_BODIES = (("head", "NECK_P_LINK"), ("torso", "torso"), ("pelvis", "body"))
+
 ROOT_BODY = "body"
 IMU_BODY = "body"
 # Waist accelerometer site in the waist body (reference description, AccelerometerJoint).
@@ -182,6 +186,14 @@ class Robot:
         self.impact_body_index = {}  # plant BodyIndex -> impact body number
         for k, spec in enumerate(self.impact_bodies):
             self.impact_body_index[int(self.body(spec.body).index())] = k
+        self.guard_bodies = [(name, self.body(link)) for name, link in HRP4_GUARD_BODIES]
+        # Layout of the ImpactMonitor's contact_forces vector: the impact bodies, then the
+        # guard bodies, then the rest of the robot ("other").
+        self.contact_force_names = ([b.name for b in self.impact_bodies]
+                                    + [name for name, _ in self.guard_bodies] + ["other"])
+        self.contact_force_body_index = dict(self.impact_body_index)
+        for g, (_, body) in enumerate(self.guard_bodies):
+            self.contact_force_body_index[int(body.index())] = len(self.impact_bodies) + g
         self.root = self.body(ROOT_BODY)
         self.mass = plant.CalcTotalMass(plant.CreateDefaultContext(), [model_instance])
         self.contact_spheres: dict[str, list[ContactSphere]] = {}

@@ -206,6 +206,25 @@ class RecordingConfig:
 
 
 @dc.dataclass
+class StopAtRestConfig:
+    # End the run once the robot has been at rest for `settle_time`, after its last impact
+    # and after the last push has ended; `duration` is then the maximum. Campaign runs turn
+    # it on (docs/campaigns.md). At rest: over the stretch, the waist and the CoM stay
+    # within the thresholds below of where they were at its start (net motion, so that
+    # the contact chatter of a robot lying on the floor does not count as motion).
+    enabled: bool = False
+    # How long the robot must stay put (s). An unstable stance diverges with a time
+    # constant of about sqrt(z_com / g) = 0.25 s: it cannot stay put this long.
+    settle_time: float = 1.0
+    # Largest displacement of the waist over the stretch (m).
+    base_translation: float = 0.01
+    # Largest rotation of the waist over the stretch (rad).
+    base_rotation: float = 0.02
+    # Largest displacement of the centre of mass over the stretch (m).
+    com_translation: float = 0.01
+
+
+@dc.dataclass
 class Scenario:
     # Simulated time (s).
     duration: float = 2.0
@@ -219,6 +238,8 @@ class Scenario:
     pushes: list[PushConfig] = dc.field(default_factory=list)
     fall_detection: FallDetectionConfig = dc.field(default_factory=FallDetectionConfig)
     recording: RecordingConfig = dc.field(default_factory=RecordingConfig)
+    # End the run when the fall is over (at rest), before `duration`.
+    stop_at_rest: StopAtRestConfig = dc.field(default_factory=StopAtRestConfig)
     # Output directory (relative to the current directory) when the command line gives none.
     output_dir: str = "out"
     # Filled by the loader: the scenario's name and the folder of its file (for relative paths).
@@ -431,6 +452,9 @@ def validate_scenario(s: Scenario, where: str) -> None:
         "must be >= 0",
     )
     _check(s.recording.frames_per_second > 0, where, "recording.frames_per_second", "must be > 0")
+    rest = s.stop_at_rest
+    for field in ("settle_time", "base_translation", "base_rotation", "com_translation"):
+        _check(getattr(rest, field) > 0, where, f"stop_at_rest.{field}", "must be > 0")
     names = set()
     for i, box in enumerate(s.environment.boxes):
         f = f"environment.boxes[{i}]"

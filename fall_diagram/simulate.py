@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -12,14 +13,22 @@ from typing import Callable
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
 
 from fall_diagram.diagram import FallDiagram, MakeFallDiagram
 from fall_diagram.metrics import compute_metrics
 from fall_diagram.scenario import Scenario
+from fall_diagram.systems.rest_detector import REST
 
 
 class SimulationError(RuntimeError):
-    """The simulation could not continue (NaN state, solver failure): names the time."""
+    """The simulation could not continue: names the time. ``kind`` is "diverged" (the
+    state is no longer finite), "failed" (Drake raised) or "timeout" (the run exceeded its
+    wall-time limit)."""
+
+    def __init__(self, message: str, kind: str = "failed"):
+        super().__init__(message)
+        self.kind = kind
 
 
 @dc.dataclass
@@ -63,10 +72,17 @@ def run(
     duration: float | None = None,
     record: bool | None = None,
     progress: Callable[[float, float], None] | None = None,
+    wall_time_limit: float | None = None,
 ) -> RunResult:
     """Simulates one scenario with one method; writes metrics.json, log.npz and
-    recording.html into out_dir when given."""
+    recording.html into out_dir when given.
+
+    The run ends at ``duration`` (default: the scenario's), or earlier once the robot is at
+    rest when the scenario's ``stop_at_rest.enabled`` is set. ``wall_time_limit`` (s): raise
+    SimulationError(kind="timeout") once the run has taken longer than this."""
     record = scenario.recording.enabled if record is None else record
+    if out_dir is not None:
+        check_writable(Path(out_dir))
     meshcat = None
     if record:
         meshcat = shared_meshcat()
@@ -77,6 +93,16 @@ def run(
     context = simulator.get_mutable_context()
     fall.set_initial_state(context)
     end = scenario.duration if duration is None else duration
+    where = f"scenario '{scenario.name}', method '{fall.method}'"
+    if scenario.stop_at_rest.enabled:
+        rest_context = fall.rest.GetMyContextFromRoot(context)
+
+        def stop_when_at_rest(root_context):
+            if fall.rest.rest_state(rest_context)[REST["settled_at"]] >= 0:
+                return EventStatus.ReachedTermination(fall.rest, "at rest")
+            return EventStatus.Succeeded()
+
+        simulator.set_monitor(stop_when_at_rest)
     if fall.visualizer is not None:
         fall.visualizer.StartRecording(False)
     wall_start = time.perf_counter()
@@ -90,17 +116,22 @@ def run(
             simulator.AdvanceTo(t)
         except Exception as e:
             raise SimulationError(
-                f"scenario '{scenario.name}', method '{fall.method}': simulation failed near "
-                f"t = {context.get_time():.4f} s: {' '.join(str(e).split())[:400]}"
+                f"{where}: simulation failed near t = {context.get_time():.4f} s: "
+                f"{' '.join(str(e).split())[:400]}"
             ) from None
         x = fall.plant.GetPositionsAndVelocities(plant_context)
         if not np.all(np.isfinite(x)):
             raise SimulationError(
-                f"scenario '{scenario.name}', method '{fall.method}': the plant state is not "
-                f"finite at t = {context.get_time():.4f} s"
-            )
+                f"{where}: the plant state is not finite at t = {context.get_time():.4f} s",
+                kind="diverged")
         if progress is not None:
-            progress(t, end)
+            progress(context.get_time(), end)
+        if context.get_time() < t - 1e-9:
+            break  # the monitor ended the run: at rest
+        if wall_time_limit is not None and time.perf_counter() - wall_start > wall_time_limit:
+            raise SimulationError(
+                f"{where}: exceeded its wall-time limit of {wall_time_limit:g} s at "
+                f"t = {context.get_time():.4f} s", kind="timeout")
     wall_time = time.perf_counter() - wall_start
     html = None
     if fall.visualizer is not None:
@@ -113,6 +144,22 @@ def run(
     if out_dir is not None:
         write_outputs(result, Path(out_dir))
     return result
+
+
+def check_writable(out_dir: Path) -> None:
+    """Raises OutputError naming the folder when out_dir cannot be created or written."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / f".write-test-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise OutputError(f"output folder '{out_dir}' is not writable: "
+                          f"{e.strerror or e}") from None
+
+
+class OutputError(OSError):
+    """An output folder that cannot be written (the command line exits with status 2)."""
 
 
 def write_outputs(result: RunResult, out_dir: Path) -> None:

@@ -88,7 +88,7 @@ class FallDetector(LeafSystem):
         nx = robot.plant.num_positions() + robot.plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("state", nx)
         self._forces_port = self.DeclareVectorInputPort(
-            "contact_forces", len(robot.impact_bodies) + 1
+            "contact_forces", len(robot.contact_force_names)
         )
         # [detected, t_d, d_f(3)] then [com_xy at t_d (2)]
         self._fall_index = self.DeclareDiscreteState(np.array([0, -1, 0, 0, 0], float))

@@ -54,7 +54,7 @@ class GainController(LeafSystem):
         )
         self.q_frozen_port = self.DeclareVectorInputPort("q_frozen", nu)
         self.contact_forces_port = self.DeclareVectorInputPort(
-            "contact_forces", len(robot.impact_bodies) + 1
+            "contact_forces", len(robot.contact_force_names)
         )
         # The pre-impact stage (paper IV-C): from the detected fall on, the references of the
         # motors that have not touched yet follow the reshaping QP.

@@ -30,7 +30,9 @@ class ImpactMonitor(LeafSystem):
     the joint position at the plant step just before that chain's first impact (NaN for
     motors not frozen yet): the reference the compliant PD holds (paper V: "q_ref is set to
     the current configuration just before the impact"). ``contact_forces`` is the normal
-    force on each impact body, then the total on all other robot bodies (N), for logging.
+    force on each impact body, then on each guard body (head, torso, pelvis: watched, never
+    compliance impacts), then the total on all other robot bodies (N), in the order of
+    ``robot.contact_force_names``.
     """
 
     def __init__(self, robot: Robot, force_threshold: float, period: float, inspector=None,
@@ -58,25 +60,27 @@ class ImpactMonitor(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("impact_times", self._times_index)
         self.DeclareStateOutputPort("q_frozen", self._frozen_index)
-        self.DeclareVectorOutputPort("contact_forces", nb + 1, self._calc_forces)
+        self.DeclareVectorOutputPort("contact_forces", len(robot.contact_force_names),
+                                     self._calc_forces)
+        self._robot_bodies = set(int(b) for b in robot.plant.GetBodyIndices(robot.model_instance))
         self._motors_of_body = [
             np.array([robot.motor(m) for m in spec.motors], dtype=int)
             for spec in robot.impact_bodies
         ]
 
     def normal_forces(self, contact_results: ContactResults) -> np.ndarray:
-        """Normal force magnitude per impact body, then the rest of the robot (N)."""
+        """Normal force magnitude per impact body, per guard body, then the rest of the
+        robot (N): the layout of ``robot.contact_force_names``."""
         robot = self._robot
-        nb = len(robot.impact_bodies)
-        forces = np.zeros(nb + 1)
-        robot_bodies = set(int(b) for b in robot.plant.GetBodyIndices(robot.model_instance))
+        forces = np.zeros(len(robot.contact_force_names))
+        other = len(forces) - 1
 
         def add(body_index: int, fn: float) -> None:
-            k = robot.impact_body_index.get(body_index)
+            k = robot.contact_force_body_index.get(body_index)
             if k is not None:
                 forces[k] += fn
-            elif body_index in robot_bodies:
-                forces[nb] += fn
+            elif body_index in self._robot_bodies:
+                forces[other] += fn
 
         for i in range(contact_results.num_point_pair_contacts()):
             info = contact_results.point_pair_contact_info(i)

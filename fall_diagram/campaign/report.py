@@ -1,0 +1,237 @@
+"""The campaign report: tables and plots from results.parquet alone (never a simulation).
+
+`fall-diagram report DIR` rebuilds DIR/report.md and DIR/*.png from DIR/results.parquet
+(and DIR/manifest.json for the campaign's description and wall time).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from fall_diagram.campaign import store  # noqa: E402
+from fall_diagram.campaign.runner import OK  # noqa: E402
+from fall_diagram.scenario import METHODS  # noqa: E402
+
+# (column, label) of the damage metrics summarised by median / p90 / max.
+DAMAGE = (
+    ("peak_imu_accel_z_filtered_mps2", "10 ms IMU peak (m/s²)"),
+    ("peak_imu_accel_z_filtered_after_10ms_mps2", "IMU peak after the first 10 ms (m/s²)"),
+    ("peak_contact_force_max_N", "peak contact force (N)"),
+    ("max_torque_ratio", "max τ_cmd/τ_max"),
+)
+# (label, function of a group's rows -> text) of the outcome rates.
+SECTORS = ("front", "front-left", "left", "back-left", "back", "back-right", "right",
+           "front-right")
+COLORS = {"stiff": "tab:red", "oneshot": "tab:orange", "zero": "tab:gray",
+          "adaptive": "tab:blue"}
+
+
+def push_sector(azimuth_deg: float) -> str:
+    """The 45° sector of a push direction (0 = the robot's front, 90 = its left)."""
+    return SECTORS[int(((azimuth_deg + 22.5) % 360.0) // 45.0)]
+
+
+def _methods(df: pd.DataFrame) -> list[str]:
+    present = list(dict.fromkeys(df["method"]))
+    return [m for m in METHODS if m in present] + [m for m in present if m not in METHODS]
+
+
+def _num(x: float, digits: int = 0) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "–"
+    return f"{x:.{digits}f}"
+
+
+def _rate(series: pd.Series) -> str:
+    """'k/n (p %)' of a boolean column, over the rows where it applies (not null)."""
+    s = series.dropna()
+    if len(s) == 0:
+        return "–"
+    k = int(s.astype(bool).sum())
+    return f"{k}/{len(s)} ({100.0 * k / len(s):.0f} %)"
+
+
+def _stats(series: pd.Series, digits: int) -> str:
+    s = pd.to_numeric(series, errors="coerce").dropna()
+    if len(s) == 0:
+        return "–"
+    return (f"{_num(s.median(), digits)} / {_num(s.quantile(0.9), digits)} / "
+            f"{_num(s.max(), digits)}")
+
+
+def _col(df: pd.DataFrame, name: str) -> pd.Series:
+    return df[name] if name in df else pd.Series([None] * len(df), index=df.index, dtype=object)
+
+
+def summary_table(df: pd.DataFrame, group: str = "method") -> str:
+    """One row per value of `group` (a method): counts, damage metrics as
+    median / p90 / max, outcome rates, QP failures, real-time factor."""
+    header = ["method", "runs", "not ok"] + [label + " med/p90/max" for _, label in DAMAGE] + [
+        "toppled", "stop arrival", "leg/torso stop arrival", "head contact",
+        "torso contact", "runs with QP failures", "real-time factor (median)"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for key, rows in df.groupby(group, sort=False):
+        ok = rows[rows["status"] == OK]
+        qp_fail = (pd.to_numeric(_col(ok, "qp_failures"), errors="coerce").fillna(0)
+                   + pd.to_numeric(_col(ok, "preimpact_qp_failures"), errors="coerce").fillna(0))
+        cells = [str(key), str(len(rows)), str(int((rows["status"] != OK).sum()))]
+        cells += [_stats(_col(ok, col), 2 if col == "max_torque_ratio" else 0)
+                  for col, _ in DAMAGE]
+        cells += [_rate(_col(ok, "toppled")),
+                  _rate(pd.to_numeric(_col(ok, "stop_arrivals"), errors="coerce") > 0),
+                  _rate(pd.to_numeric(_col(ok, "stop_arrivals_legs_torso"),
+                                      errors="coerce") > 0),
+                  _rate(_col(ok, "head_contact")), _rate(_col(ok, "torso_contact")),
+                  _rate(qp_fail > 0) if len(ok) else "–",
+                  _num(pd.to_numeric(_col(ok, "realtime_factor"), errors="coerce").median(), 2)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _ordered(df: pd.DataFrame) -> pd.DataFrame:
+    order = {m: i for i, m in enumerate(_methods(df))}
+    return df.sort_values("method", key=lambda s: s.map(order), kind="stable")
+
+
+def failures_table(df: pd.DataFrame) -> str:
+    bad = df[df["status"] != OK]
+    if bad.empty:
+        return "No run failed.\n"
+    lines = ["| run | status | error |", "|---|---|---|"]
+    for _, r in bad.iterrows():
+        error = str(r["error"] or "").replace("|", "/").replace("\n", " ")[:200]
+        lines.append(f"| {r['run_id']} | {r['status']} | {error} |")
+    return "\n".join(lines) + "\n"
+
+
+def _boxplots(df: pd.DataFrame, path: Path) -> Path:
+    ok = df[df["status"] == OK]
+    families = list(dict.fromkeys(ok["family"]))
+    methods = _methods(ok)
+    fig, axes = plt.subplots(1, len(DAMAGE), figsize=(4.2 * len(DAMAGE), 4.2))
+    for ax, (col, label) in zip(np.atleast_1d(axes), DAMAGE):
+        width = 0.8 / max(1, len(methods))
+        for j, method in enumerate(methods):
+            data = [pd.to_numeric(_col(ok[(ok["family"] == f) & (ok["method"] == method)], col),
+                                  errors="coerce").dropna().to_numpy() for f in families]
+            pos = np.arange(len(families)) + (j - (len(methods) - 1) / 2) * width
+            keep = [k for k, d in enumerate(data) if len(d)]
+            if not keep:
+                continue
+            b = ax.boxplot([data[k] for k in keep], positions=pos[keep], widths=width * 0.9,
+                           patch_artist=True, showfliers=True,
+                           flierprops={"markersize": 2})
+            for patch in b["boxes"]:
+                patch.set_facecolor(COLORS.get(method, "tab:green"))
+                patch.set_alpha(0.6)
+        ax.set_xticks(np.arange(len(families)), families)
+        ax.set_title(label, fontsize=10)
+        if col == "max_torque_ratio":
+            ax.set_yscale("log")
+        ax.grid(axis="y", alpha=0.3)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=COLORS.get(m, "tab:green"), alpha=0.6)
+               for m in methods]
+    fig.legend(handles, methods, loc="upper center", ncol=len(methods))
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _polar(df: pd.DataFrame, family: str, path: Path) -> Path:
+    rows = df[(df["family"] == family) & (df["status"] == OK)]
+    fig, axes = plt.subplots(1, 2, subplot_kw={"projection": "polar"}, figsize=(10, 4.8))
+    panels = (("peak_imu_accel_z_filtered_mps2", "10 ms IMU peak (m/s²), median", "median"),
+              ("stop_arrivals", "runs with a stop arrival (fraction)", "rate"))
+    for ax, (col, title, how) in zip(axes, panels):
+        for method in _methods(rows):
+            r = rows[rows["method"] == method]
+            values = pd.to_numeric(_col(r, col), errors="coerce")
+            az = pd.to_numeric(r["p_push_azimuth_deg"], errors="coerce")
+            g = (values > 0).groupby(az).mean() if how == "rate" else values.groupby(az).median()
+            if g.empty:
+                continue
+            theta = np.radians(np.r_[g.index.to_numpy(dtype=float), g.index[0]])
+            ax.plot(theta, np.r_[g.to_numpy(dtype=float), g.iloc[0]], "o-", ms=3,
+                    color=COLORS.get(method), label=method)
+        ax.set_theta_zero_location("N")  # the robot's front up, its left to the left
+        ax.set_title(title, fontsize=10)
+    axes[0].legend(loc="lower left", bbox_to_anchor=(-0.25, -0.15), fontsize=8)
+    fig.suptitle(f"{family}: against the push direction (0° = front, 90° = the robot's left)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _drop_height(df: pd.DataFrame, family: str, path: Path) -> Path:
+    rows = df[(df["family"] == family) & (df["status"] == OK)]
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for method in _methods(rows):
+        r = rows[rows["method"] == method]
+        ax.scatter(pd.to_numeric(r["p_drop_height"]),
+                   pd.to_numeric(_col(r, "peak_imu_accel_z_filtered_mps2")), s=10,
+                   color=COLORS.get(method), label=method, alpha=0.7)
+    ax.set_xlabel("drop height (m)")
+    ax.set_ylabel("10 ms IMU peak (m/s²)")
+    ax.set_title(f"{family}: drop height against the 10 ms IMU peak", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_report(out: Path) -> Path:
+    """Writes out/report.md and its plots from out/results.parquet; returns the report."""
+    out = Path(out)
+    results = out / store.RESULTS
+    if not results.is_file():
+        raise FileNotFoundError(f"{results}: no results (run fall-diagram sweep first)")
+    df = _ordered(pd.read_parquet(results))
+    manifest = store.read_manifest(out)
+    name = manifest.get("campaign", out.name)
+    v = manifest.get("versions", {})
+    wall = manifest.get("wall_time_s")
+    text = [f"# Campaign `{name}`\n",
+            f"{len(df)} runs ({df['fall_id'].nunique()} falls x {len(_methods(df))} methods), "
+            f"{int((df['status'] == OK).sum())} ok. Campaign file "
+            f"`{manifest.get('campaign_file', '?')}`; engine {manifest.get('engine', '?')} with "
+            f"{manifest.get('workers', '?')} workers; wall time "
+            + (f"{wall / 60:.1f} min" if wall else "?")
+            + f"; drake {v.get('drake', '?')}, Python {v.get('python', '?')}. Rebuild with "
+            f"`fall-diagram report {out}`.\n",
+            "Cells give median / 90th percentile / max over the runs that finished. "
+            "\"toppled\" counts feet-first landings only (torso tilt above 1 rad at the end); "
+            "\"stop arrival\": runs in which a joint reached a position limit faster than "
+            "0.2 rad/s; contact rates: runs in which the head, or the torso or pelvis, "
+            "touched anything (docs/campaigns.md).\n",
+            "## All runs\n", summary_table(df)]
+    plots = [_boxplots(df, out / "damage_boxplots.png")]
+    for family, rows in df.groupby("family", sort=False):
+        text += [f"## Family `{family}`\n", summary_table(rows)]
+        if "p_push_azimuth_deg" in rows and rows["p_push_azimuth_deg"].notna().any():
+            sectors = rows["p_push_azimuth_deg"].astype(float).map(push_sector)
+            text.append("By push direction (45° sectors; front = 0°, left = 90°):\n")
+            for sector in SECTORS:
+                part = rows[sectors == sector]
+                if len(part):
+                    text += [f"### {family}, {sector}\n", summary_table(part)]
+            plots.append(_polar(df, family, out / f"{family}_azimuth.png"))
+        if "p_drop_height" in rows and rows["p_drop_height"].notna().any():
+            plots.append(_drop_height(df, family, out / f"{family}_drop_height.png"))
+    text += ["## Plots\n"] + [f"![{p.stem}]({p.name})\n" for p in plots]
+    text += ["## Runs that did not finish\n", failures_table(df)]
+    report = out / "report.md"
+    report.write_text("\n".join(text))
+    return report

@@ -1,0 +1,111 @@
+"""When is the fall over? The robot at rest for a settle time after its last impact."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from fall_diagram.robot import Robot
+
+# Layout of the rest_state output.
+REST_FIELDS = (
+    "at_rest",  # 1 while the robot stays within the rest thresholds of the stretch's start
+    "rest_since",  # start time (s) of the current stretch at rest, -1 while moving
+    "settled_at",  # time (s) the current stretch reached settle_time, -1 before
+    "impacts_seen",  # impact bodies touched so far (a new impact restarts the stretch)
+)
+REST = {name: i for i, name in enumerate(REST_FIELDS)}
+
+
+class RestDetector(LeafSystem):
+    """Tells when the robot has come to rest after its last impact.
+
+    .. pydrake_system::
+
+        name: RestDetector
+        input_ports:
+        - state
+        - impact_times
+        output_ports:
+        - rest_state
+
+    At rest means that the body stays put: every ``period``, the waist pose and the centre
+    of mass are compared with those at the start of the current stretch; the stretch goes
+    on while the waist has moved less than ``base_translation`` (m) and turned less than
+    ``base_rotation`` (rad) and the CoM has moved less than ``com_translation`` (m).
+    Otherwise, and at every new impact, a new stretch starts here. No stretch starts before
+    ``not_before`` (the end of the last push). Once a stretch has lasted ``settle_time``,
+    ``settled_at`` holds the time; the simulation loop ends the run there when the
+    scenario asks for it (``stop_at_rest.enabled``).
+
+    The thresholds bound the *net* motion over the stretch (its mean speed), not the
+    instantaneous speeds: a robot lying on the floor keeps a chatter of 0.05-0.2 rad/s at
+    its contacts in Drake's discrete contact solver that moves it nowhere, while a slow
+    topple or a slide moves it steadily. Light joints are left out on purpose: servo-off
+    wrists and neck joints of a robot lying on the floor wander by up to 0.9 rad per
+    second, driven by that chatter, without moving the body (docs/campaigns.md).
+    ``rest_state`` follows ``REST_FIELDS``.
+    """
+
+    def __init__(self, robot: Robot, config, period: float, not_before: float = 0.0):
+        super().__init__()
+        self._config = config
+        self._not_before = float(not_before)
+        plant = robot.plant
+        nq = plant.num_positions()
+        nx = nq + plant.num_velocities()
+        q0 = robot.root.floating_positions_start()  # [quaternion wxyz; p_WB]
+        self._base_index = np.arange(q0, q0 + 7)
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._state_port = self.DeclareVectorInputPort("state", nx)
+        self._impacts_port = self.DeclareVectorInputPort("impact_times",
+                                                         len(robot.impact_bodies))
+        initial = np.zeros(len(REST_FIELDS))
+        initial[REST["rest_since"]] = initial[REST["settled_at"]] = -1.0
+        self._rest_index = self.DeclareDiscreteState(initial)
+        # [waist quaternion (4), waist position (3), CoM (3)] at the start of the stretch
+        self._start_index = self.DeclareDiscreteState(np.zeros(10))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareStateOutputPort("rest_state", self._rest_index)
+
+    def rest_state(self, context) -> np.ndarray:
+        """This system's rest_state (``REST_FIELDS``) in its own context."""
+        return context.get_discrete_state(self._rest_index).get_value()
+
+    def pose(self, x: np.ndarray) -> np.ndarray:
+        """[waist quaternion, waist position, CoM] of state x."""
+        self._plant.SetPositionsAndVelocities(self._plant_context, x)
+        com = self._plant.CalcCenterOfMassPositionInWorld(self._plant_context)
+        return np.concatenate([x[self._base_index], com])
+
+    def stayed(self, start: np.ndarray, now: np.ndarray) -> bool:
+        """Whether `now` is within the thresholds of `start` (both from ``pose``)."""
+        c = self._config
+        turned = 2.0 * np.arccos(min(1.0, abs(float(start[:4] @ now[:4]))))
+        return bool(np.linalg.norm(now[4:7] - start[4:7]) < c.base_translation
+                    and turned < c.base_rotation
+                    and np.linalg.norm(now[7:10] - start[7:10]) < c.com_translation)
+
+    def _update(self, context, discrete_state) -> None:
+        t = context.get_time()
+        rest = context.get_discrete_state(self._rest_index).get_value().copy()
+        start = context.get_discrete_state(self._start_index).get_value()
+        now = self.pose(self._state_port.Eval(context))
+        impacts = float(np.count_nonzero(self._impacts_port.Eval(context) >= 0))
+        if t < self._not_before - 1e-9:
+            rest[REST["at_rest"]] = 0.0
+            rest[REST["rest_since"]] = rest[REST["settled_at"]] = -1.0
+        elif (rest[REST["rest_since"]] >= 0 and impacts == rest[REST["impacts_seen"]]
+              and self.stayed(start, now)):
+            rest[REST["at_rest"]] = 1.0
+            if (rest[REST["settled_at"]] < 0
+                    and t - rest[REST["rest_since"]] >= self._config.settle_time - 1e-9):
+                rest[REST["settled_at"]] = t
+        else:  # moving, or a new impact: a new stretch starts here
+            rest[REST["at_rest"]] = 0.0
+            rest[REST["rest_since"]] = t
+            rest[REST["settled_at"]] = -1.0
+            discrete_state.get_mutable_vector(self._start_index).SetFromVector(now)
+        rest[REST["impacts_seen"]] = impacts
+        discrete_state.get_mutable_vector(self._rest_index).SetFromVector(rest)

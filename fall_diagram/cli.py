@@ -214,7 +214,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_report(args) -> int:
-    report = write_report(Path(args.dir))
+    report = write_report(Path(args.dir), Path(args.out) if args.out else None)
     print(f"wrote {report}")
     return 0
 
@@ -253,6 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--keep-logs", action="store_true", help="write each run's log.npz")
     s = sub.add_parser("report", help="rebuild a campaign's report from its results.parquet")
     s.add_argument("dir", help="the campaign's output directory")
+    s.add_argument("--out", help="write the report to this .md file (its plots into "
+                   "<name>_plots/ beside it) instead of DIR/report.md")
     return p
 
 

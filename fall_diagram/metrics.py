@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fall_diagram.systems.rest_detector import REST
+from fall_diagram.layouts import REST_STATE
 
 # A joint is "at its limit" when closer than this to a position limit (rad): the mechanical
 # stop of the simulation is a stiff constraint that the joint may slightly overrun.
@@ -218,11 +218,11 @@ def _outcome_metrics(fall, logs: dict, m: dict, touched: dict) -> dict:
     rest = logs["rest_state"][-1] if len(logs.get("rest_state", ())) else None
     settle = scenario.stop_at_rest.settle_time
     t_end = float(t[-1]) if len(t) else 0.0
-    rested = rest is not None and rest[REST["rest_since"]] >= 0 and (
-        t_end - rest[REST["rest_since"]] >= settle - 1e-6 or rest[REST["settled_at"]] >= 0)
+    rest_since = REST_STATE.get(rest, "rest_since") if rest is not None else -1.0
+    rested = rest_since >= 0 and (t_end - rest_since >= settle - 1e-6
+                                  or REST_STATE.get(rest, "settled_at") >= 0)
     out["at_rest_at_end"] = bool(rested)
-    out["time_to_rest_s"] = (float(rest[REST["rest_since"]] - (t_first or 0.0))
-                             if rested else None)
+    out["time_to_rest_s"] = float(rest_since - (t_first or 0.0)) if rested else None
 
     q = x[:, robot.q_index]
     v = x[:, fall.plant.num_positions() + robot.v_index]

@@ -18,7 +18,7 @@ from pydrake.systems.framework import EventStatus
 from fall_diagram.diagram import FallDiagram, MakeFallDiagram
 from fall_diagram.metrics import compute_metrics
 from fall_diagram.scenario import Scenario
-from fall_diagram.systems.rest_detector import REST
+from fall_diagram.layouts import REST_STATE
 
 
 class SimulationError(RuntimeError):
@@ -98,7 +98,7 @@ def run(
         rest_context = fall.rest.GetMyContextFromRoot(context)
 
         def stop_when_at_rest(root_context):
-            if fall.rest.rest_state(rest_context)[REST["settled_at"]] >= 0:
+            if REST_STATE.get(fall.rest.rest_state(rest_context), "settled_at") >= 0:
                 return EventStatus.ReachedTermination(fall.rest, "at rest")
             return EventStatus.Succeeded()
 
@@ -115,10 +115,14 @@ def run(
         try:
             simulator.AdvanceTo(t)
         except Exception as e:
+            text = " ".join(str(e).split())
+            x = fall.plant.GetPositionsAndVelocities(plant_context)
+            # a NaN that Drake's solver met first is a diverged state, not a solver bug
+            diverged = not np.all(np.isfinite(x)) or "NaN" in text
             raise SimulationError(
-                f"{where}: simulation failed near t = {context.get_time():.4f} s: "
-                f"{' '.join(str(e).split())[:400]}"
-            ) from None
+                f"{where}: simulation failed near t = {context.get_time():.4f} s"
+                + (" (a non-finite value: the state diverged)" if diverged else "")
+                + f": {text[:400]}", kind="diverged" if diverged else "failed") from None
         x = fall.plant.GetPositionsAndVelocities(plant_context)
         if not np.all(np.isfinite(x)):
             raise SimulationError(

@@ -31,9 +31,13 @@ class EngineError(ValueError):
     """An engine that cannot run here (Ray missing, a bad option)."""
 
 
-def hard_limit(run_time_limit: float) -> float:
+# An engine kills a run that has not stopped itself this long after its limit (s).
+GRACE_S = 30.0
+
+
+def hard_limit(run_time_limit: float, grace: float = GRACE_S) -> float:
     """When an engine kills a run that did not stop itself (s)."""
-    return 1.2 * run_time_limit + 30.0
+    return 1.2 * run_time_limit + grace
 
 
 def _failure(task: dict, status: str, error: str, wall: float) -> dict:
@@ -41,8 +45,13 @@ def _failure(task: dict, status: str, error: str, wall: float) -> dict:
             "log_npz": None, "wall_time_s": wall}
 
 
+READY = "ready"
+
+
 def _worker_main(conn, fn) -> None:
-    """A local worker: receive a task, send its result, until told to stop (None)."""
+    """A local worker: say it is ready (its imports done), then receive a task and send
+    its result, until told to stop (None)."""
+    conn.send(READY)
     while True:
         try:
             task = conn.recv()
@@ -58,10 +67,11 @@ class LocalEngine:
 
     name = "local"
 
-    def __init__(self, workers: int = 1):
+    def __init__(self, workers: int = 1, grace: float = GRACE_S):
         if workers < 1:
             raise EngineError("--workers must be >= 1")
         self.workers = int(workers)
+        self.grace = float(grace)
 
     def _spawn(self, ctx, fn):
         parent, child = ctx.Pipe()
@@ -77,7 +87,7 @@ class LocalEngine:
                 else:
                     os.environ[k] = v
         child.close()
-        return {"proc": proc, "conn": parent, "task": None, "started": 0.0}
+        return {"proc": proc, "conn": parent, "task": None, "started": 0.0, "ready": False}
 
     def run(self, tasks: list[dict], on_result: Callable[[dict], None],
             fn: Callable[[dict], dict] = run_task) -> None:
@@ -87,13 +97,21 @@ class LocalEngine:
         try:
             while pending or any(w["task"] is not None for w in pool):
                 for w in pool:
-                    if w["task"] is None and pending:
+                    if w["ready"] and w["task"] is None and pending:
                         w["task"], w["started"] = pending.popleft(), time.perf_counter()
                         w["conn"].send(w["task"])
-                busy = [w for w in pool if w["task"] is not None]
-                ready = mp.connection.wait([w["conn"] for w in busy], timeout=0.5)
+                waiting = [w for w in pool if w["task"] is not None or not w["ready"]]
+                ready = mp.connection.wait([w["conn"] for w in waiting], timeout=0.5)
                 now = time.perf_counter()
                 for i, w in enumerate(pool):
+                    if not w["ready"]:
+                        if w["conn"] in ready:
+                            try:
+                                w["ready"] = w["conn"].recv() == READY
+                            except (EOFError, OSError):
+                                raise RuntimeError("a campaign worker process died while "
+                                                   "starting (its imports failed?)") from None
+                        continue
                     if w["task"] is None:
                         continue
                     task, wall = w["task"], now - w["started"]
@@ -110,7 +128,7 @@ class LocalEngine:
                         else:
                             w["task"] = None
                         on_result(result)
-                    elif wall > hard_limit(task["run_time_limit"]):
+                    elif wall > hard_limit(task["run_time_limit"], self.grace):
                         w["proc"].kill()
                         w["proc"].join(timeout=5)
                         pool[i] = self._spawn(ctx, fn)
@@ -138,13 +156,15 @@ class RayEngine:
 
     name = "ray"
 
-    def __init__(self, workers: int | None = None, address: str | None = None):
+    def __init__(self, workers: int | None = None, address: str | None = None,
+                 grace: float = GRACE_S):
         try:
             import ray  # noqa: F401 - optional dependency
         except ImportError:
             raise EngineError("--backend ray needs Ray: pip install 'fall_diagram[ray]'") from None
         self.address = address
         self.workers = workers
+        self.grace = float(grace)
 
     def run(self, tasks: list[dict], on_result: Callable[[dict], None],
             fn: Callable[[dict], dict] = run_task) -> None:
@@ -179,7 +199,7 @@ class RayEngine:
                                           now - start)
                     on_result(result)
                 for ref, (task, start) in list(inflight.items()):
-                    if now - start > hard_limit(task["run_time_limit"]):
+                    if now - start > hard_limit(task["run_time_limit"], self.grace):
                         ray.cancel(ref, force=True)
                         del inflight[ref]
                         on_result(_failure(task, TIMEOUT, f"cancelled after {now - start:.0f} s:"

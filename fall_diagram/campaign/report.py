@@ -27,7 +27,7 @@ DAMAGE = (
     ("peak_contact_force_max_N", "peak contact force (N)"),
     ("max_torque_ratio", "max τ_cmd/τ_max"),
 )
-# (label, function of a group's rows -> text) of the outcome rates.
+# The 45-degree sectors of a push direction, from the robot's front counter-clockwise.
 SECTORS = ("front", "front-left", "left", "back-left", "back", "back-right", "right",
            "front-right")
 COLORS = {"stiff": "tab:red", "oneshot": "tab:orange", "zero": "tab:gray",
@@ -139,7 +139,8 @@ def _boxplots(df: pd.DataFrame, path: Path) -> Path:
         ax.grid(axis="y", alpha=0.3)
     handles = [plt.Rectangle((0, 0), 1, 1, color=COLORS.get(m, "tab:green"), alpha=0.6)
                for m in methods]
-    fig.legend(handles, methods, loc="upper center", ncol=len(methods))
+    if methods:
+        fig.legend(handles, methods, loc="upper center", ncol=len(methods))
     fig.tight_layout(rect=(0, 0, 1, 0.92))
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -150,7 +151,8 @@ def _polar(df: pd.DataFrame, family: str, path: Path) -> Path:
     rows = df[(df["family"] == family) & (df["status"] == OK)]
     fig, axes = plt.subplots(1, 2, subplot_kw={"projection": "polar"}, figsize=(10, 4.8))
     panels = (("peak_imu_accel_z_filtered_mps2", "10 ms IMU peak (m/s²), median", "median"),
-              ("stop_arrivals", "runs with a stop arrival (fraction)", "rate"))
+              ("stop_arrivals_legs_torso", "runs with a leg or torso stop arrival (fraction)",
+               "rate"))
     for ax, (col, title, how) in zip(axes, panels):
         for method in _methods(rows):
             r = rows[rows["method"] == method]
@@ -192,9 +194,14 @@ def _drop_height(df: pd.DataFrame, family: str, path: Path) -> Path:
     return path
 
 
-def write_report(out: Path) -> Path:
-    """Writes out/report.md and its plots from out/results.parquet; returns the report."""
+def write_report(out: Path, markdown: Path | None = None) -> Path:
+    """Writes the report of the campaign folder `out` from out/results.parquet: to
+    out/report.md with its plots beside it, or to `markdown` with its plots in a folder
+    "<markdown stem>_plots" beside it (docs/fall_suite.md). Returns the report's path."""
     out = Path(out)
+    report = Path(markdown) if markdown is not None else out / "report.md"
+    plot_dir = report.parent / f"{report.stem}_plots" if markdown is not None else out
+    plot_dir.mkdir(parents=True, exist_ok=True)
     results = out / store.RESULTS
     if not results.is_file():
         raise FileNotFoundError(f"{results}: no results (run fall-diagram sweep first)")
@@ -209,15 +216,18 @@ def write_report(out: Path) -> Path:
             f"`{manifest.get('campaign_file', '?')}`; engine {manifest.get('engine', '?')} with "
             f"{manifest.get('workers', '?')} workers; wall time "
             + (f"{wall / 60:.1f} min" if wall else "?")
-            + f"; drake {v.get('drake', '?')}, Python {v.get('python', '?')}. Rebuild with "
-            f"`fall-diagram report {out}`.\n",
+            + f"; drake {v.get('drake', '?')}, Python {v.get('python', '?')}, code "
+            f"{v.get('code') or '?'}. Made by "
+            f"`fall-diagram sweep {manifest.get('campaign_file', '?')} --workers "
+            f"{manifest.get('workers', '?')}`; rebuild with `fall-diagram report {out}"
+            + (f" --out {report}" if markdown is not None else "") + "`.\n",
             "Cells give median / 90th percentile / max over the runs that finished. "
             "\"toppled\" counts feet-first landings only (torso tilt above 1 rad at the end); "
             "\"stop arrival\": runs in which a joint reached a position limit faster than "
             "0.2 rad/s; contact rates: runs in which the head, or the torso or pelvis, "
             "touched anything (docs/campaigns.md).\n",
             "## All runs\n", summary_table(df)]
-    plots = [_boxplots(df, out / "damage_boxplots.png")]
+    plots = [_boxplots(df, plot_dir / "damage_boxplots.png")]
     for family, rows in df.groupby("family", sort=False):
         text += [f"## Family `{family}`\n", summary_table(rows)]
         if "p_push_azimuth_deg" in rows and rows["p_push_azimuth_deg"].notna().any():
@@ -227,11 +237,12 @@ def write_report(out: Path) -> Path:
                 part = rows[sectors == sector]
                 if len(part):
                     text += [f"### {family}, {sector}\n", summary_table(part)]
-            plots.append(_polar(df, family, out / f"{family}_azimuth.png"))
+            if rows["p_push_azimuth_deg"].nunique() >= 4:
+                plots.append(_polar(df, family, plot_dir / f"{family}_azimuth.png"))
         if "p_drop_height" in rows and rows["p_drop_height"].notna().any():
-            plots.append(_drop_height(df, family, out / f"{family}_drop_height.png"))
-    text += ["## Plots\n"] + [f"![{p.stem}]({p.name})\n" for p in plots]
+            if rows["p_drop_height"].nunique() >= 3:
+                plots.append(_drop_height(df, family, plot_dir / f"{family}_drop_height.png"))
+    text += ["## Plots\n"] + [f"![{p.stem}]({p.relative_to(report.parent)})\n" for p in plots]
     text += ["## Runs that did not finish\n", failures_table(df)]
-    report = out / "report.md"
     report.write_text("\n".join(text))
     return report

@@ -232,10 +232,11 @@ def _validate(c: CampaignConfig, where: str) -> None:
             else:
                 _check(len(spec.choice) > 0, where, field + ".choice", "empty axis: give values")
             _check(axis not in f.set, where, field, "also given in set")
-        for axis in [*f.set, *f.grid, *f.random]:
-            _check(axis in PARAMETERS or "." in axis, where, f"{fw}: parameter '{axis}'",
-                   f"unknown (known: {', '.join(PARAMETERS)}, or a scenario field path "
-                   "such as controller.control_period)")
+        for kind, axes in (("set", f.set), ("grid", f.grid), ("random", f.random)):
+            for axis in axes:
+                _check(axis in PARAMETERS or "." in axis, where, f"{fw}.{kind}.{axis}",
+                       f"unknown parameter '{axis}' (known: {', '.join(PARAMETERS)}, or a "
+                       "scenario field path such as controller.control_period)")
 
 
 def _draw(spec: RandomAxis, rng: np.random.Generator):

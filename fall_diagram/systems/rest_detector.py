@@ -5,16 +5,10 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from fall_diagram.layouts import REST_STATE
 from fall_diagram.robot import Robot
 
-# Layout of the rest_state output.
-REST_FIELDS = (
-    "at_rest",  # 1 while the robot stays within the rest thresholds of the stretch's start
-    "rest_since",  # start time (s) of the current stretch at rest, -1 while moving
-    "settled_at",  # time (s) the current stretch reached settle_time, -1 before
-    "impacts_seen",  # impact bodies touched so far (a new impact restarts the stretch)
-)
-REST = {name: i for i, name in enumerate(REST_FIELDS)}
+REST = {name: REST_STATE.index(name) for name in REST_STATE.names}
 
 
 class RestDetector(LeafSystem):
@@ -44,7 +38,7 @@ class RestDetector(LeafSystem):
     topple or a slide moves it steadily. Light joints are left out on purpose: servo-off
     wrists and neck joints of a robot lying on the floor wander by up to 0.9 rad per
     second, driven by that chatter, without moving the body (docs/campaigns.md).
-    ``rest_state`` follows ``REST_FIELDS``.
+    ``rest_state`` follows ``layouts.REST_STATE``.
     """
 
     def __init__(self, robot: Robot, config, period: float, not_before: float = 0.0):
@@ -61,16 +55,14 @@ class RestDetector(LeafSystem):
         self._state_port = self.DeclareVectorInputPort("state", nx)
         self._impacts_port = self.DeclareVectorInputPort("impact_times",
                                                          len(robot.impact_bodies))
-        initial = np.zeros(len(REST_FIELDS))
-        initial[REST["rest_since"]] = initial[REST["settled_at"]] = -1.0
-        self._rest_index = self.DeclareDiscreteState(initial)
+        self._rest_index = self.DeclareDiscreteState(REST_STATE.defaults())
         # [waist quaternion (4), waist position (3), CoM (3)] at the start of the stretch
         self._start_index = self.DeclareDiscreteState(np.zeros(10))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("rest_state", self._rest_index)
 
     def rest_state(self, context) -> np.ndarray:
-        """This system's rest_state (``REST_FIELDS``) in its own context."""
+        """This system's rest_state (``layouts.REST_STATE``) in its own context."""
         return context.get_discrete_state(self._rest_index).get_value()
 
     def pose(self, x: np.ndarray) -> np.ndarray:

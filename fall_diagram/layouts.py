@@ -1,0 +1,100 @@
+"""Named layouts of the diagram's vector ports: each is defined once, here, and used by the
+port's producer, its consumers, the logs and ``metrics.py``.
+
+A layout is an ordered list of named fields, each one or more entries wide::
+
+    FALL_STATE.size                      # 5
+    FALL_STATE.index("detected")         # 0
+    FALL_STATE.get(vector, "d_f")        # the 3 entries of the fall direction
+    FALL_STATE.pack(detected=1.0, ...)   # a vector from named values (missing: defaults)
+
+Layouts that depend on the robot (the contact forces per body) are built from its names
+(``VectorLayout.of_names``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+class VectorLayout:
+    """An ordered list of named fields of a flat vector; each field has a width and a
+    default value."""
+
+    def __init__(self, name: str, fields: Sequence[tuple]):
+        self.name = name
+        self._slices: dict[str, slice] = {}
+        self._defaults: list[float] = []
+        start = 0
+        for field in fields:
+            key, width, default = field if len(field) == 3 else (*field, 0.0)
+            if key in self._slices:
+                raise ValueError(f"{name}: field '{key}' twice")
+            self._slices[key] = slice(start, start + int(width))
+            self._defaults += [float(default)] * int(width)
+            start += int(width)
+        self.size = start
+
+    @staticmethod
+    def of_names(name: str, names: Sequence[str], default: float = 0.0) -> "VectorLayout":
+        """One entry per name."""
+        return VectorLayout(name, [(n, 1, default) for n in names])
+
+    @property
+    def names(self) -> list[str]:
+        return list(self._slices)
+
+    def slice(self, key: str) -> slice:
+        try:
+            return self._slices[key]
+        except KeyError:
+            raise KeyError(f"{self.name} has no field '{key}' (fields: "
+                           f"{', '.join(self._slices)})") from None
+
+    def index(self, key: str) -> int:
+        """The position of a one-entry field."""
+        s = self.slice(key)
+        if s.stop - s.start != 1:
+            raise ValueError(f"{self.name}.{key} has {s.stop - s.start} entries: use slice()")
+        return s.start
+
+    def get(self, vector, key: str):
+        """A field of a vector (or of every row of a log, vector shape (..., size)): a
+        number for a one-entry field, an array otherwise."""
+        s = self.slice(key)
+        v = np.asarray(vector)[..., s]
+        return v[..., 0] if s.stop - s.start == 1 else v
+
+    def defaults(self) -> np.ndarray:
+        return np.array(self._defaults, dtype=float)
+
+    def pack(self, base=None, **values) -> np.ndarray:
+        """A vector: `base` (or the defaults) with the named fields set."""
+        out = self.defaults() if base is None else np.array(base, dtype=float, copy=True)
+        for key, value in values.items():
+            out[self.slice(key)] = value
+        return out
+
+    def __len__(self) -> int:
+        return self.size
+
+    def __repr__(self) -> str:
+        return f"VectorLayout({self.name}: {', '.join(self._slices)})"
+
+
+# FallDetector's fall_state.
+FALL_STATE = VectorLayout("fall_state", [
+    ("detected", 1, 0.0),  # 1 once a fall is detected (latched)
+    ("t_d", 1, -1.0),  # detection time (s), -1 before
+    ("d_f", 3, 0.0),  # fall direction (world, horizontal unit vector), eq. (2)
+])
+
+# RestDetector's rest_state.
+REST_STATE = VectorLayout("rest_state", [
+    ("at_rest", 1, 0.0),  # 1 while the robot stays within the rest thresholds
+    ("rest_since", 1, -1.0),  # start time (s) of the current stretch at rest, -1 moving
+    ("settled_at", 1, -1.0),  # time (s) the stretch reached settle_time, -1 before
+    ("impacts_seen", 1, 0.0),  # impact bodies touched so far (a new one restarts it)
+])

@@ -1,0 +1,259 @@
+"""Campaigns end to end: the smoke campaign on the local pool and on Ray, resume, failures.
+
+The smoke campaign (scenarios/campaigns/smoke.yaml, 8 runs) runs three times in this module:
+once through the command line with 2 local workers, once more through the API (the rows
+must be identical), once on a real local Ray instance (the same rows again).
+"""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from conftest import REPO
+from fall_diagram.campaign.engines import LocalEngine
+from fall_diagram.campaign.runner import CRASHED, DIVERGED, ERROR, OK, TIMEOUT
+from fall_diagram.campaign.spec import CampaignError, load_campaign
+from fall_diagram.campaign.sweep import run_campaign
+from fall_diagram.metrics import is_timing_key
+
+SMOKE = REPO / "scenarios" / "campaigns" / "smoke.yaml"
+SUITE = REPO / "scenarios" / "campaigns" / "fall_suite.yaml"
+
+
+def cli(*args, check=True, **kw) -> subprocess.CompletedProcess:
+    proc = subprocess.run([sys.executable, "-m", "fall_diagram.cli", *map(str, args)],
+                          capture_output=True, text=True, cwd=REPO, **kw)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"exit {proc.returncode}: {proc.stderr[-2000:]}")
+    return proc
+
+
+def science(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows without the columns that measure the machine (wall times, ms timings)."""
+    keep = [c for c in df.columns if not is_timing_key(c) and c != "wall_time_run_s"]
+    return df[keep].sort_values("run_id").reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def smoke_local(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("smoke_local")
+    proc = cli("sweep", SMOKE, "--workers", 2, "--out", out)
+    assert "8 runs done (0 not ok)" in proc.stdout
+    assert "[8/8]" in proc.stderr and "ETA" in proc.stderr and "failed" in proc.stderr
+    return out
+
+
+def test_smoke_campaign_has_a_row_per_run(smoke_local):
+    campaign = load_campaign(SMOKE)
+    df = pd.read_parquet(smoke_local / "results.parquet")
+    assert sorted(df["run_id"]) == sorted(r.run_id for r in campaign.runs)
+    assert (df["status"] == OK).all(), df[["run_id", "status", "error"]]
+    # one folder per run, with its metrics and its resolved scenario
+    for run in campaign.runs:
+        folder = smoke_local / "runs" / run.run_id
+        assert (folder / "metrics.json").is_file() and (folder / "scenario.yaml").is_file()
+        assert not (folder / "log.npz").exists()  # only with --keep-logs
+    # the campaign parameters are columns, and every family ran its methods
+    drops = df[df["family"] == "drops"]
+    assert set(drops["method"]) == {"stiff", "oneshot", "zero", "adaptive"}
+    assert (drops["p_drop_height"] == 0.6).all()
+    # the drop was released at 0.6 m: impact at sqrt(2 h / g) within a couple of steps
+    assert drops["impact_time_s"].to_numpy() == pytest.approx(math.sqrt(1.2 / 9.81), abs=3e-3)
+    # a run ends when the fall is over (at rest) or at the 3 s maximum, never otherwise
+    ended_early = df["sim_time_s"] < 3.0 - 1e-9
+    assert ended_early.any() and df.loc[ended_early, "at_rest_at_end"].all()
+    # the push the robot stands: no impact, no fall, no QP tick -> nulls, not zeros
+    nofall = df[df["family"] == "nofall"].iloc[0]
+    assert not nofall["fall_detected"] and nofall["qp_ticks"] == 0
+    assert pd.isna(nofall["impact_time_s"]) and pd.isna(nofall["qp_solve_ms_median"])
+    assert nofall["toppled"] == False  # noqa: E712 - it stood: the metric applies
+    # the report and its plots, and `report` rebuilds it from the Parquet file alone
+    report = smoke_local / "report.md"
+    assert "## Family `drops`" in report.read_text()
+    report.unlink()
+    cli("report", smoke_local)
+    text = report.read_text()
+    assert "## Family `pushes`" in text and "| adaptive |" in text
+    assert (smoke_local / "damage_boxplots.png").stat().st_size > 10_000
+
+
+def test_a_campaign_run_is_the_same_as_fall_diagram_run(smoke_local, tmp_path):
+    run_id = next(p.name for p in (smoke_local / "runs").iterdir()
+                  if p.name.startswith("pushes") and p.name.endswith("adaptive"))
+    folder = smoke_local / "runs" / run_id
+    cli("run", folder / "scenario.yaml", "--method", "adaptive", "--no-recording",
+        "--out", tmp_path)
+    direct = json.loads((tmp_path / "metrics.json").read_text())
+    campaign = json.loads((folder / "metrics.json").read_text())
+    assert direct.keys() == campaign.keys()
+    differ = [k for k in direct if not is_timing_key(k) and direct[k] != campaign[k]]
+    assert differ == []
+    assert direct["first_impact_body"] is not None  # the run reached its impacts
+
+
+def test_the_same_campaign_gives_identical_rows(smoke_local, tmp_path):
+    run_campaign(load_campaign(SMOKE), tmp_path, LocalEngine(2), stream=None)
+    first = science(pd.read_parquet(smoke_local / "results.parquet"))
+    second = science(pd.read_parquet(tmp_path / "results.parquet"))
+    pd.testing.assert_frame_equal(first, second)
+
+
+def test_ray_engine_gives_the_same_rows(smoke_local, tmp_path):
+    pytest.importorskip("ray")
+    proc = cli("sweep", SMOKE, "--backend", "ray", "--workers", 2, "--out", tmp_path)
+    assert "on ray with 2 workers" in proc.stderr
+    local = science(pd.read_parquet(smoke_local / "results.parquet"))
+    ray = science(pd.read_parquet(tmp_path / "results.parquet"))
+    pd.testing.assert_frame_equal(local, ray)
+    assert json.loads((tmp_path / "manifest.json").read_text())["engine"] == "ray"
+
+
+def test_resume_runs_only_the_missing_runs(tmp_path):
+    """Kill a campaign once it has written 2 runs; --resume does only the rest."""
+    args = [sys.executable, "-m", "fall_diagram.cli", "sweep", str(SMOKE), "--workers", "1",
+            "--limit", "4", "--out", str(tmp_path)]
+    proc = subprocess.Popen(args, cwd=REPO, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    runs = tmp_path / "runs"
+    deadline = time.time() + 240
+    while time.time() < deadline:
+        done = [p for p in runs.glob("*/run.json")] if runs.is_dir() else []
+        if len(done) >= 2:
+            break
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its worker, mid-run
+    proc.wait()
+    finished = {p.parent.name for p in runs.glob("*/run.json")}
+    assert 2 <= len(finished) < 4
+    proc = cli("sweep", SMOKE, "--workers", 1, "--limit", 4, "--out", tmp_path, check=False)
+    assert proc.returncode == 2 and "--resume" in proc.stderr  # not silently mixed
+    proc = cli("sweep", SMOKE, "--workers", 1, "--limit", 4, "--out", tmp_path, "--resume")
+    assert f"{4 - len(finished)} runs done" in proc.stdout
+    assert f"{len(finished)} already finished" in proc.stdout
+    assert not any(p.name.startswith(".tmp") for p in runs.iterdir())
+    df = pd.read_parquet(tmp_path / "results.parquet")
+    assert len(df) == 4 and (df["status"] == OK).all()
+
+
+FAILURES = """
+failures:
+  methods: [adaptive]
+  duration: {duration}
+  run_time_limit: 2.0
+  families:
+  - name: fine            # stands, at rest after 0.2 s: finishes well inside the limit
+    scenario: {{file: {push}}}
+    set: {{push_force: 0.0, push_start: 0.0, stop_at_rest.settle_time: 0.2}}
+  - name: raises          # a knee outside its limits: the diagram builder raises
+    scenario: {{file: {push}}}
+    set: {{initial.joint_positions.R_KNEE_P: 5.0}}
+  - name: diverges        # a push of 1e300 N: the state becomes non-finite
+    scenario: {{file: {push}}}
+    set: {{push_force: 1.0e+300, push_start: 0.05}}
+  - name: slow            # a whole fall: takes longer than the 2 s limit
+    scenario: {{file: {push}}}
+    set: {{push_force: 250.0}}
+"""
+
+
+def test_failed_runs_are_recorded_and_the_campaign_goes_on(tmp_path):
+    path = tmp_path / "failures.yaml"
+    path.write_text(FAILURES.format(duration=6.0, push=REPO / "scenarios" / "push_forward.yaml"))
+    out = tmp_path / "out"
+    proc = cli("sweep", path, "--workers", 2, "--out", out)
+    assert "4 runs done (3 not ok)" in proc.stdout
+    df = pd.read_parquet(out / "results.parquet").set_index("family")
+    assert df.loc["fine", "status"] == OK
+    assert df.loc["raises", "status"] == ERROR and "R_KNEE_P" in df.loc["raises", "error"]
+    assert df.loc["diverges", "status"] == DIVERGED and "diverged" in df.loc["diverges", "error"]
+    assert df.loc["slow", "status"] == TIMEOUT and "wall-time limit" in df.loc["slow", "error"]
+    # a failed run has its folder (its scenario, no metrics) and is listed in the report
+    failed = out / "runs" / df.loc["raises", "run_id"]
+    assert (failed / "scenario.yaml").is_file() and not (failed / "metrics.json").exists()
+    assert df.loc["raises", "run_id"] in (out / "report.md").read_text()
+
+
+def sleep_forever(task: dict) -> dict:  # a run stuck where it cannot check its clock
+    time.sleep(3600)
+
+
+def die(task: dict) -> dict:  # a worker that crashes (a segfault, the OOM killer)
+    os._exit(3)
+
+
+def echo(task: dict) -> dict:
+    return {"run_id": task["run_id"], "status": OK, "error": None, "metrics": {"x": 1},
+            "log_npz": None, "wall_time_s": 0.0}
+
+
+def dispatch(task: dict) -> dict:
+    return {"sleep": sleep_forever, "die": die}.get(task["run_id"], echo)(task)
+
+
+def test_local_engine_kills_a_stuck_run_and_survives_a_crash():
+    tasks = [{"run_id": name, "run_time_limit": 0.5} for name in ("sleep", "die", "a", "b")]
+    results = {}
+    LocalEngine(2, grace=0.5).run(tasks, lambda r: results.update({r["run_id"]: r}), dispatch)
+    assert results["sleep"]["status"] == TIMEOUT and "killed" in results["sleep"]["error"]
+    assert results["die"]["status"] == CRASHED and "exit code 3" in results["die"]["error"]
+    assert results["a"]["status"] == results["b"]["status"] == OK  # replacement workers
+
+
+@pytest.mark.parametrize("text,expected", [
+    ("c:\n  familes: []\n", "unknown field 'familes'"),
+    ("c:\n  methods: [stiff, bogus]\n  families: [{name: f, scenario: {file: x.yaml}}]\n",
+     "field 'methods': 'bogus' is not one of"),
+    ("c:\n  methods: []\n", "field 'methods': empty"),
+    ("c:\n  families:\n  - {name: f, scenario: {file: ../drop_1m.yaml}, grid: {drop_height: []}}\n",
+     "field 'families[0].grid.drop_height': empty axis"),
+    ("c:\n  families:\n  - {name: f, scenario: {file: ../drop_1m.yaml}, grid: {drop_hieght: [1.0]}}\n",
+     "field 'families[0].grid.drop_hieght': unknown parameter 'drop_hieght'"),
+    ("c:\n  families:\n  - {name: f, scenario: {file: ../drop_1m.yaml},\n"
+     "     random: {drop_height: {uniform: [2.0, 1.0]}}}\n", "low <= high"),
+    ("c:\n  families:\n  - {name: f, scenario: {file: ../drop_1m.yaml},\n"
+     "     random: {drop_height: {gauss: [1.0, 0.1]}}}\n", "unknown field 'families[0].random.drop_height.gauss'"),
+    ("c:\n  families:\n  - {name: f, scenario: {file: ../nowhere.yaml}}\n", "no such scenario file"),
+    ("c:\n  families:\n  - {name: f, scenario: {file: ../drop_1m.yaml}, grid: {time_step: [0.0]}}\n",
+     "fall 0 (time_step=0.0)"),
+    ("c:\n  families:\n  - {name: f, scenario: {file: ../drop_1m.yaml}, set: {obstacle_distance: 1.0}}\n",
+     "needs the family's 'obstacle'"),
+    ("c:\n  duration: soon\n", "field 'duration': expected a number"),
+])
+def test_bad_campaign_files_give_one_line(tmp_path, text, expected):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text.replace("../", f"{REPO / 'scenarios'}/"))
+    with pytest.raises(CampaignError) as info:
+        load_campaign(path)
+    assert expected in str(info.value) and "\n" not in str(info.value)
+    assert str(path) in str(info.value)
+    proc = cli("sweep", path, "--out", tmp_path / "out", check=False)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0 and expected in proc.stderr
+
+
+def test_the_fall_suite_is_stable_and_large():
+    a, b = load_campaign(SUITE), load_campaign(SUITE)
+    assert [r.run_id for r in a.runs] == [r.run_id for r in b.runs]  # same campaign, same runs
+    assert a.falls >= 200 and len(a.runs) == 4 * a.falls
+    families = {r.family for r in a.runs}
+    assert families == {"drops", "pushes", "walls", "tables"}
+    pushes = {dict(r.params)["push_azimuth_deg"] for r in a.runs if r.family == "pushes"}
+    assert len(pushes) == 16
+    heights = [dict(r.params)["drop_height"] for r in a.runs if r.family == "drops"]
+    assert min(heights) >= 0.3 and max(heights) <= 1.5 and max(heights) - min(heights) > 1.0
+
+
+def test_unwritable_output_folder_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    proc = cli("sweep", SMOKE, "--out", blocker / "sub", check=False)
+    assert proc.returncode == 2 and "not writable" in proc.stderr
+    assert "Traceback" not in proc.stderr

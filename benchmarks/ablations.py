@@ -26,13 +26,13 @@ ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = {
     "default": {},
     "paper's two-sided hard eq. (11)": {
-        "adaptive.contact_velocity_one_sided": False,
-        "adaptive.contact_velocity_slack_weight": None,
+        "adaptive.qp.contact_velocity_one_sided": False,
+        "adaptive.qp.contact_velocity_slack_weight": None,
     },
     "no per-joint K, B bounds": {
-        "adaptive_k_max_stiff_ratio": 1.0e6, "adaptive_b_max_stability_ratio": 1.0e6,
+        "adaptive.k_max_stiff_ratio": 1.0e6, "adaptive.b_max_stability_ratio": 1.0e6,
     },
-    "no CoM task": {"adaptive_com_task": False},
+    "no CoM task": {"adaptive.com_task": False},
     "no impact-triggered tick": {"impact_triggered_tick": False},
     "SAP linear dissipation (approximation sap)": {"plant.discrete_contact_approximation": "sap"},
 }

@@ -53,7 +53,7 @@ def main() -> None:
     if "adaptive" in extra and "qp_tick_ms_median" in extra["adaptive"]:
         a = extra["adaptive"]
         print(f"\nadaptive QP in the closed loop (last run): {a['qp_ticks']} ticks, "
-              f"{a['qp_failures']} failures, solver {scenario.controller.adaptive.solver}")
+              f"{a['qp_failures']} failures, solver {scenario.controller.adaptive.qp.solver}")
         print("\n| per tick (ms) | median | p99 |\n|---|---|---|")
         for key, label in (("qp_dynamics_ms", "dynamics terms"),
                            ("qp_update_ms", "dynamics + in-place update"),

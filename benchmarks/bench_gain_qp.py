@@ -194,7 +194,8 @@ def main():
     plant, case, desc = load_model()
     ctx = case.ctx
     vs = [v for v in variants(args.quick) if args.only in v.name]
-    qps = [GainQp(plant, v.config, case.selected) for v in vs]
+    qps = [GainQp(plant, v.config, control_period=0.005, selected_joints=case.selected)
+           for v in vs]
     seq = state_sequence(case, args.ticks)
     warm = 10
     rounds = 4
@@ -269,7 +270,7 @@ def main():
     print("|---|---|---|---|")
     for form in ("full", "reduced"):
         cfg = GainQpConfig(formulation=form)
-        qp = GainQp(plant, cfg, case.selected)
+        qp = GainQp(plant, cfg, control_period=0.005, selected_joints=case.selected)
         b, f, c = [], [], []
         for _ in range(50):
             qp.clear_cache()

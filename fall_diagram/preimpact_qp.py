@@ -40,19 +40,31 @@ never raises. See docs/tasks.md.
 import dataclasses
 import math
 import time
-from collections import OrderedDict
-from typing import Optional, Sequence, Union
+from typing import Optional, Sequence
 
 import numpy as np
-from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex, JointIndex
-from pydrake.solvers import MathematicalProgram
+from pydrake.solvers import MathematicalProgram  # noqa: F401 - the programs' type
 
-from fall_diagram.gain_qp import ContactPoint, friction_cone_generators
-from fall_diagram.qp_common import (  # noqa: F401 - available_solvers re-exported
-    QpSolverConfig,
+from fall_diagram.config import PreImpactQpConfig
+from fall_diagram.qp_constraints import (
+    ContactAccelerationRows,
+    JointLimitBounds,
+    SelfCollisionDampers,
+)
+from fall_diagram.qp_core import (
+    ActuatorMap,
+    ContactPoint,
+    ContactSet,
+    ProgramCache,
+    QpProgram,
+    add_task_costs,
     available_solvers,
+    check_contact_inputs,
+    damped_joints,
+    dynamics_terms,
     make_solver,
     solve_program,
+    task_terms,
 )
 from fall_diagram.tasks import Task
 
@@ -64,90 +76,6 @@ __all__ = [
     "available_solvers",
     "geometry_pairs_by_name",
 ]
-
-_kV = JacobianWrtVariable.kV
-
-
-# --------------------------------------------------------------------------------------
-# Configuration and data types
-# --------------------------------------------------------------------------------------
-
-
-@dataclasses.dataclass
-class PreImpactQpConfig(QpSolverConfig):
-    """Every weight, bound and option of the pre-impact QP (SI units)."""
-
-    # "eliminated" (x = (qdd, lambda), tau substituted), "tau" (x = (qdd, tau, lambda)) or
-    # "auto": "eliminated" with DAQP, "tau" with any other solver (the faster of the two
-    # for each, docs/tasks.md).
-    formulation: str = "auto"
-    # Number of generators of the linearized friction cone per contact point (Ng).
-    num_generators: int = 4
-    # Coulomb friction coefficient mu of the linearized cone.
-    friction_coefficient: float = 0.7
-    # Contact rows: "acceleration" = the contact points do not accelerate,
-    # P (J_c qdd + Jdot_c v) = -contact_velocity_gain P J_c v (equality); "velocity" = the
-    # gain QP's eq. (11): |P (J_c v + dT (J_c qdd + Jdot_c v))| <= contact_velocity_bound.
-    # P: an orthonormal basis of the rigid-motion subspace of each body's points (6 rows
-    # for >= 3 non-collinear points, 5 for a line (an edge: free to roll about it), 3 for
-    # a single point), so redundant points never make redundant rows.
-    contact_mode: str = "acceleration"
-    # k_c (1/s) of the acceleration mode: damps a residual contact-point velocity.
-    contact_velocity_gain: float = 0.0
-    # vbar of the velocity mode (m/s).
-    contact_velocity_bound: float = 0.01
-    # Delta T: the control period (s); the step of the velocity-mode contact rows, of the
-    # joint-limit damper and of the self-collision dampers.
-    control_period: float = 0.005
-    # w_tau: regularisation of the actuator torques (1/(N m)^2).
-    torque_weight: float = 1e-5
-    # w_lambda: regularisation of the friction-cone coefficients (1/N^2).
-    lambda_weight: float = 1e-6
-    # w_qdd: regularisation of the generalized accelerations (keeps the Hessian definite).
-    qdd_weight: float = 1e-6
-    # Box on every generalized acceleration (rad/s^2 or m/s^2); None = no box.
-    qdd_bound: Optional[float] = 1000.0
-    # The torque box is torque_limit_scale * the actuators' effort limits.
-    torque_limit_scale: float = 1.0
-    # Joint position limits as acceleration bounds (every single-dof joint with limits).
-    joint_limits: bool = True
-    # "horizon": q_min + m <= q + v h + qdd h^2 / 2 <= q_max - m (h = joint_limit_horizon,
-    # m = joint_limit_margin); "damper": the velocity damper of the next velocity,
-    # v + qdd dT >= -xi (d - d_s) / (d_i - d_s) when d = q - q_min < d_i (and mirrored).
-    joint_limit_mode: str = "horizon"
-    # h of the horizon mode (s).
-    joint_limit_horizon: float = 0.1
-    # Margin m inside the joint limits (rad), both modes (added to d_s in damper mode).
-    joint_limit_margin: float = 0.0
-    # d_i of the damper mode (rad): the damper acts closer than this to a limit.
-    joint_damper_interaction_distance: float = 0.1
-    # d_s of the damper mode (rad): the damper stops the joint at this distance.
-    joint_damper_safety_distance: float = 0.01
-    # xi of the damper mode (rad/s): allowed approach speed at d = d_i.
-    joint_damper_gain: float = 0.5
-    # Joint velocity limits as acceleration bounds: |v + qdd h_v| <= scale * v_max.
-    velocity_limits: bool = True
-    # h_v (s); None = control_period.
-    velocity_limit_horizon: Optional[float] = None
-    # scale applied to the model's velocity limits.
-    velocity_limit_scale: float = 1.0
-    # Self-collision dampers (pairs given to solve()): d_i (m), active below it.
-    self_collision_interaction_distance: float = 0.05
-    # d_s (m): the damper stops the approach at this distance.
-    self_collision_safety_distance: float = 0.01
-    # xi (m/s): ddot + dT d_ddot >= -xi (d - d_s) / (d_i - d_s); None = automatic: set
-    # on entry into the interaction zone to the approach speed (d_i - d_s)/(d - d_s) + the
-    # offset below, so that the damper is feasible when it switches on (Tasks' CollisionConstr).
-    self_collision_damping: Optional[float] = None
-    # xi offset of the automatic damping (m/s).
-    self_collision_damping_offset: float = 0.1
-    # When the QP fails (infeasible, inaccurate), solve it once more without the joint
-    # position / velocity limit bounds and the self-collision dampers (the acceleration
-    # box, torque limits, dynamics and contacts kept); such a solution has
-    # limits_relaxed = True and status "<status>_limits_relaxed". False: the paper's hard
-    # constraints, the tick fails.
-    relax_limits_on_failure: bool = True
-    # (the solver fields: QpSolverConfig, solver "auto" by default)
 
 
 @dataclasses.dataclass
@@ -205,124 +133,41 @@ def geometry_pairs_by_name(inspector, pairs: Sequence[tuple]) -> list:
     return [(one(a), one(b)) for a, b in pairs]
 
 
-def _rigid_basis(P: np.ndarray) -> np.ndarray:
-    """(k, 3, r) orthonormal basis of the point-velocity space of a rigid body.
+class _Program(QpProgram):
+    """The pre-impact QP for one structure (contact points, number of pairs).
 
-    P: (3, k) points in the body frame. Point velocities are M [w; v_c] with block
-    M_i = [-[p_i - c]x, I]; the basis spans range(M) (r = 6, 5 or 3)."""
-    k = P.shape[1]
-    r_ = P - P.mean(axis=1, keepdims=True)
-    M = np.zeros((3 * k, 6))
-    for i in range(k):
-        x, y, z = r_[:, i]
-        M[3 * i:3 * i + 3, :3] = -np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-        M[3 * i:3 * i + 3, 3:] = np.eye(3)
-    U, s, _ = np.linalg.svd(M, full_matrices=False)
-    r = int(np.sum(s > 1e-6 * s[0]))
-    return U[:, :r].reshape(k, 3, r).copy()
+    Variables: qdd (nv), tau (na, "tau" formulation only), lambda (Nc Ng). Equalities: the
+    equation of motion (every row for "tau", the unactuated rows for "eliminated"), the
+    contact accelerations (acceleration mode). Inequalities: the torque box ("eliminated"),
+    the contact velocities (velocity mode), the self-collision dampers."""
 
-
-# --------------------------------------------------------------------------------------
-# One cached program
-# --------------------------------------------------------------------------------------
-
-
-class _Program:
-    """A MathematicalProgram for one structure, updated in place each tick."""
-
-    def __init__(self, o: "PreImpactQp", key, groups, nc: int, npairs: int, build_id: int):
+    def __init__(self, o: "PreImpactQp", contacts: ContactSet, npairs: int, build_id: int):
         cfg = o.config
-        self.key = key
-        self.build_id = build_id
-        self.groups = groups  # list of (frame, P (3 x k), Jc rows (3k,), basis (k,3,r))
-        self.nc = nc
+        self.contacts = contacts
+        self.contact_rows = ContactAccelerationRows(contacts)
+        self.nr = nr = self.contact_rows.rows
         self.npairs = npairs
-        ng = cfg.num_generators
-        self.nl = nl = nc * ng
-        self.nr = nr = sum(b.shape[2] for _, _, _, b in groups)  # contact rows
-        nv, na, nF = o.nv, o.na, o.nF
-        tau_form = o._tau_form
-        self.iq = slice(0, nv)
-        if tau_form:
-            self.it = slice(nv, nv + na)
-            self.il = slice(nv + na, nv + na + nl)
-        else:
-            self.it = None
-            self.il = slice(nv, nv + nl)
-        self.n = n = nv + (na if tau_form else 0) + nl
-        acc = o._acc_mode
-        # equality rows: [dynamics (all rows for "tau", unactuated for "eliminated")]
-        #                [contact rows (acceleration mode)]
-        ndyn = nv if tau_form else nF
-        self.r_dyn = slice(0, ndyn)
-        self.r_ceq = slice(ndyn, ndyn + (nr if acc else 0))
-        self.neq = self.r_ceq.stop
-        # inequality rows: [torque box (eliminated)] [contact rows (velocity)] [pairs]
-        r = 0
-        self.r_tau = None
-        if not tau_form and na:
-            self.r_tau = slice(0, na)
-            r = na
-        self.r_cin = slice(r, r + (0 if acc else nr))
-        r = self.r_cin.stop
-        self.r_sc = slice(r, r + npairs)
-        self.m = r + npairs
-        self.Aeq = np.zeros((self.neq, n), order="F")
-        self.beq = np.zeros(self.neq)
+        nl = contacts.nc * cfg.num_generators
+        tau_form, acc = o._tau_form, o._acc_mode
+        nv, na = o.nv, o.actuators.na
+        super().__init__(
+            [("qdd", nv), ("tau", na if tau_form else 0), ("lam", nl)],
+            [("dynamics", nv if tau_form else o.actuators.nF), ("contact", nr if acc else 0)],
+            [("torque", 0 if tau_form else na), ("contact", 0 if acc else nr),
+             ("pairs", npairs)],
+            build_id)
+        iq, it, il = self.var("qdd"), self.var("tau"), self.var("lam")
         if tau_form:  # -S^T tau in the dynamics rows, constant
-            self.Aeq[o.act_v, self.it.start + np.arange(na)] = -1.0
-        self.A = np.zeros((self.m, n), order="F")
-        self.lb = np.full(self.m, -np.inf)
-        self.ub = np.full(self.m, np.inf)
-        prog = MathematicalProgram()
-        self.prog = prog
-        x = prog.NewContinuousVariables(n, "x")
-        self.x = x
-        self.eq = prog.AddLinearEqualityConstraint(
-            np.ones((self.neq, n)), np.zeros(self.neq), x) if self.neq else None
-        self.lin = prog.AddLinearConstraint(
-            np.ones((self.m, n)), np.full(self.m, -1.0), np.full(self.m, 1.0), x) \
-            if self.m else None
-        xl = np.full(n, -np.inf)
-        xu = np.full(n, np.inf)
-        xl[self.il] = 0.0
+            self.Aeq[o.actuators.act_v, it.start + np.arange(na)] = -1.0
+            self.xl[it], self.xu[it] = -o.tau_max, o.tau_max
+        self.xl[il] = 0.0
+        dg = np.zeros(self.n)
+        dg[iq] = 2.0 * cfg.qdd_weight
+        dg[il] = 2.0 * cfg.lambda_weight
         if tau_form:
-            xl[self.it] = -o.tau_max
-            xu[self.it] = o.tau_max
-        self.xl, self.xu = xl, xu
-        self.bbox = prog.AddBoundingBoxConstraint(xl, xu, x)
-        dg = np.zeros(n)
-        dg[self.iq] = 2.0 * cfg.qdd_weight
-        dg[self.il] = 2.0 * cfg.lambda_weight
-        if tau_form:
-            dg[self.it] = 2.0 * cfg.torque_weight
+            dg[it] = 2.0 * cfg.torque_weight
         self.dg = dg
-        self.diag = np.diag_indices(n)
-        self.Q = np.zeros((n, n))
-        self.bq = np.zeros(n)
-        self.cost = prog.AddQuadraticCost(np.eye(n), np.zeros(n), 0.0, x, is_convex=True)
-        self.Jc = np.zeros((3 * nc, nv))
-        self.Jdv = np.zeros(3 * nc)
-        self.Ac = np.zeros((nr, nv))
-        self.bc = np.zeros(nr)
-        self.normals = None
-        self.Gb = np.zeros((3 * nc, nl))
-        self.x_prev = None
-        self.pair_ids = None
         self.xi = np.full(npairs, np.nan)  # automatic self-collision damping per pair
-
-    def set_normals(self, normals: np.ndarray, mu: float, ng: int) -> None:
-        if self.normals is not None and np.array_equal(normals, self.normals):
-            return
-        self.normals = normals.copy()
-        for i in range(self.nc):
-            self.Gb[3 * i:3 * i + 3, ng * i:ng * (i + 1)] = \
-                friction_cone_generators(normals[i], mu, ng)
-
-
-# --------------------------------------------------------------------------------------
-# The QP
-# --------------------------------------------------------------------------------------
 
 
 class PreImpactQp:
@@ -333,9 +178,12 @@ class PreImpactQp:
     """
 
     def __init__(self, plant, config: Optional[PreImpactQpConfig] = None,
-                 tasks: Optional[Sequence[Task]] = None):
+                 tasks: Optional[Sequence[Task]] = None, *, control_period: float):
+        """control_period: Delta T, the period of the controller's ticks (s): the step of
+        the velocity-mode contact rows, of the joint-limit and self-collision dampers."""
         self.plant = plant
         self.config = cfg = config if config is not None else PreImpactQpConfig()
+        self.control_period = float(control_period)
         if not plant.is_finalized():
             raise ValueError("PreImpactQp: the plant must be finalized")
         if cfg.formulation not in ("auto", "eliminated", "tau"):
@@ -347,9 +195,10 @@ class PreImpactQp:
                              f"{cfg.joint_limit_mode!r}")
         if cfg.num_generators < 3:
             raise ValueError("PreImpactQp: num_generators must be >= 3")
-        for name in ("control_period", "joint_limit_horizon"):
-            if not getattr(cfg, name) > 0:
-                raise ValueError(f"PreImpactQp: {name} must be > 0")
+        if not self.control_period > 0:
+            raise ValueError("PreImpactQp: control_period must be > 0")
+        if not cfg.joint_limit_horizon > 0:
+            raise ValueError("PreImpactQp: joint_limit_horizon must be > 0")
         if cfg.velocity_limit_horizon is not None and not cfg.velocity_limit_horizon > 0:
             raise ValueError("PreImpactQp: velocity_limit_horizon must be > 0")
         if not (cfg.joint_damper_interaction_distance > cfg.joint_damper_safety_distance):
@@ -366,47 +215,14 @@ class PreImpactQp:
         self._qdd_box = cfg.qdd_bound is not None and math.isfinite(cfg.qdd_bound)
         self._acc_mode = cfg.contact_mode == "acceleration"
         self.tasks = list(tasks or [])
-        self.nv = nv = plant.num_velocities()
-        self.na = na = plant.num_actuators()
-        act_v, effort, names = [], [], []
-        for i in range(na):
-            act = plant.get_joint_actuator(JointActuatorIndex(i))
-            j = act.joint()
-            if j.num_velocities() != 1:
-                raise ValueError(f"PreImpactQp: actuator {act.name()} is not on a 1-dof joint")
-            names.append(act.name())
-            act_v.append(j.velocity_start())
-            effort.append(act.effort_limit())
-        self.actuator_names = tuple(names)
-        self.act_v = np.array(act_v, dtype=int)
-        self.tau_max = cfg.torque_limit_scale * np.array(effort, dtype=float)
-        self.v_F = np.array(sorted(set(range(nv)) - set(act_v)), dtype=int)
-        self.nF = len(self.v_F)
-        # single-dof joints with limits (position and / or velocity)
-        qlo, qhi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
-        vlo, vhi = plant.GetVelocityLowerLimits(), plant.GetVelocityUpperLimits()
-        jq, jv = [], []
-        joints = [plant.get_joint(JointIndex(i)) for i in range(plant.num_joints())]
-        for j in joints:
-            if j.num_positions() == 1 and j.num_velocities() == 1:
-                jq.append(j.position_start())
-                jv.append(j.velocity_start())
-        self.jl_q = np.array(jq, dtype=int)
-        self.jl_v = np.array(jv, dtype=int)
-        m = cfg.joint_limit_margin
-        self.q_min = qlo[self.jl_q] + m
-        self.q_max = qhi[self.jl_q] - m
-        self.v_min = cfg.velocity_limit_scale * vlo[self.jl_v]
-        self.v_max = cfg.velocity_limit_scale * vhi[self.jl_v]
-        self._damped = []
-        if cfg.include_joint_damping:
-            for j in joints:
-                if j.num_velocities() > 0 and np.any(j.default_damping_vector() != 0):
-                    self._damped.append(j)
-        self._world = plant.world_frame()
-        self._cache: OrderedDict = OrderedDict()
-        self._geom_cache: dict = {}
-        self.num_builds = 0
+        self.nv = plant.num_velocities()
+        self.actuators = ActuatorMap(plant, "PreImpactQp")
+        self.actuator_names = self.actuators.names
+        self.tau_max = cfg.torque_limit_scale * self.actuators.effort
+        self.limits = JointLimitBounds(plant, cfg, self.control_period)
+        self.dampers = SelfCollisionDampers(plant, cfg, self.control_period)
+        self._damped = damped_joints(plant) if cfg.include_joint_damping else []
+        self._cache = ProgramCache(cfg.max_cached_programs)
         self.num_ticks = 0
         self.last_program: Optional[_Program] = None
 
@@ -419,6 +235,10 @@ class PreImpactQp:
     def num_cached_programs(self) -> int:
         return len(self._cache)
 
+    @property
+    def num_builds(self) -> int:
+        return self._cache.builds
+
     def reset(self) -> None:
         """Forget warm starts and self-collision damping state (programs stay cached)."""
         for p in self._cache.values():
@@ -429,55 +249,15 @@ class PreImpactQp:
         self._cache.clear()
         self.last_program = None
 
-    def _resolve_frame(self, name: str):
-        plant = self.plant
-        if plant.HasBodyNamed(name):
-            return plant.GetBodyByName(name).body_frame()
-        if plant.HasFrameNamed(name):
-            return plant.GetFrameByName(name)
-        raise ValueError(f"no body or frame named {name!r}")
+    def signed_distance_terms(self, plant_context, query_object, pairs):
+        """(d, J_d, Jdot_v_d) of robot geometry pairs (SelfCollisionDampers.distance_terms)."""
+        return self.dampers.distance_terms(plant_context, query_object, pairs)
 
-    def structure_key(self, contact_points, npairs: int = 0, p_all=None):
-        """Cache key: the contact (frame, p_BC) pairs and the number of self-collision pairs."""
-        if p_all is None:
-            p_all = np.array([np.asarray(c.p_BC, dtype=float).reshape(3)
-                              for c in contact_points]).reshape(-1, 3)
-        names = tuple(c.body_name for c in contact_points)
-        return (names, np.ascontiguousarray(p_all, dtype=float).tobytes(), int(npairs))
-
-    def _get_program(self, contact_points, p_all, npairs):
-        key = self.structure_key(contact_points, npairs, p_all)
-        prog = self._cache.get(key)
-        if prog is not None:
-            self._cache.move_to_end(key)
-            return prog, False
-        grouped: OrderedDict = OrderedDict()
-        for i, (name, p) in enumerate(zip(key[0], p_all)):
-            grouped.setdefault(name, []).append((i, p))
-        groups = []
-        for name, lst in grouped.items():
-            frame = self._resolve_frame(name)
-            P = np.array([p for _, p in lst], dtype=float).T.copy()
-            idx = np.array([i for i, _ in lst], dtype=int)
-            rows = (3 * idx[:, None] + np.arange(3)[None, :]).ravel()
-            groups.append((frame, P, rows, _rigid_basis(P)))
-        self.num_builds += 1
-        prog = _Program(self, key, groups, len(contact_points), npairs, self.num_builds)
-        self._cache[key] = prog
-        while len(self._cache) > max(1, self.config.max_cached_programs):
-            self._cache.popitem(last=False)
-        return prog, True
-
-    def _geometry(self, inspector, gid):
-        """(body frame, X_BG) of a geometry, cached."""
-        g = self._geom_cache.get(gid)
-        if g is None:
-            body = self.plant.GetBodyFromFrameId(inspector.GetFrameId(gid))
-            if body is None:
-                raise ValueError(f"geometry {gid} is not on a body of the plant")
-            g = (body.body_frame(), inspector.GetPoseInFrame(gid))
-            self._geom_cache[gid] = g
-        return g
+    def _program(self, contact_points, npairs: int):
+        key = (ContactSet.key(contact_points), int(npairs))
+        return self._cache.get(key, lambda build_id: _Program(
+            self, ContactSet(self.plant, contact_points, self.config.num_generators),
+            npairs, build_id))
 
     # ---------------------------------------------------------------------------------
     @staticmethod
@@ -504,257 +284,176 @@ class PreImpactQp:
         except Exception as exc:  # noqa: BLE001 - the caller keeps its last command
             return self._fail(f"exception: {type(exc).__name__}: {exc}", t0)
 
-    def _joint_limit_bounds(self, q, v):
-        """(lo, hi) of qdd on the limited single-dof joints."""
-        cfg = self.config
-        qj, vj = q[self.jl_q], v[self.jl_v]
-        lo = np.full(qj.shape, -np.inf)
-        hi = np.full(qj.shape, np.inf)
-        with np.errstate(invalid="ignore"):
-            if cfg.joint_limits:
-                if cfg.joint_limit_mode == "horizon":
-                    h = cfg.joint_limit_horizon
-                    lo_p = 2.0 * (self.q_min - qj - vj * h) / (h * h)
-                    hi_p = 2.0 * (self.q_max - qj - vj * h) / (h * h)
-                else:
-                    di = cfg.joint_damper_interaction_distance
-                    ds = cfg.joint_damper_safety_distance
-                    xi, dT = cfg.joint_damper_gain, cfg.control_period
-                    d_lo = qj - self.q_min
-                    d_hi = self.q_max - qj
-                    lo_p = np.where(d_lo < di, (-xi * (d_lo - ds) / (di - ds) - vj) / dT,
-                                    -np.inf)
-                    hi_p = np.where(d_hi < di, (xi * (d_hi - ds) / (di - ds) - vj) / dT,
-                                    np.inf)
-                lo_p = np.where(np.isnan(lo_p), -np.inf, lo_p)
-                hi_p = np.where(np.isnan(hi_p), np.inf, hi_p)
-            else:
-                lo_p = lo.copy()
-                hi_p = hi.copy()
-            if cfg.velocity_limits:
-                hv = cfg.velocity_limit_horizon or cfg.control_period
-                lo = np.maximum(lo_p, (self.v_min - vj) / hv)
-                hi = np.minimum(hi_p, (self.v_max - vj) / hv)
-                lo = np.where(np.isnan(lo), lo_p, lo)
-                hi = np.where(np.isnan(hi), hi_p, hi)
-            else:
-                lo, hi = lo_p, hi_p
-        # conflicting position and velocity bounds (a state already beyond a limit): the
-        # position bounds win; conflicting position bounds: their midpoint
-        bad = lo > hi
-        if bad.any():
-            lo[bad], hi[bad] = lo_p[bad], hi_p[bad]
-            bad = lo > hi
-            mid = 0.5 * (lo + hi)
-            lo[bad] = hi[bad] = mid[bad]
-        return lo, hi
-
     def _solve(self, ctx, contact_points, tasks, pairs, query_object, t0):
         cfg = self.config
         plant = self.plant
-        nv = self.nv
-        W = self._world
-        # ---------------- inputs
         try:
-            contact_points = list(contact_points or [])
-            nc = len(contact_points)
-            pn = np.array([(c.p_BC, c.normal_W) for c in contact_points],
-                          dtype=float).reshape(nc, 2, 3)
+            points, _, normals = check_contact_inputs(contact_points)
             pairs = [tuple(p) for p in (pairs or [])]
             if any(len(p) != 2 for p in pairs):
                 raise ValueError("self_collision_pairs must be pairs of GeometryId")
             tasks = list(self.tasks if tasks is None else tasks)
-        except (ValueError, TypeError, AttributeError) as exc:
+        except ValueError as exc:
+            status = "nan_input" if "non-finite" in str(exc) else f"bad_input: {exc}"
+            return self._fail(status, t0)
+        except (TypeError, AttributeError) as exc:
             return self._fail(f"bad_input: {exc}", t0)
         if pairs and query_object is None:
             return self._fail("bad_input: self_collision_pairs need a query_object", t0)
         q = plant.GetPositions(ctx)
         v = plant.GetVelocities(ctx)
-        if not (np.isfinite(q).all() and np.isfinite(v).all() and np.isfinite(pn).all()):
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
             return self._fail("nan_input", t0)
-        normals = pn[:, 1]
-        nn = np.sqrt(np.einsum("ij,ij->i", normals, normals))
-        if nc and nn.min() < 1e-9:
-            return self._fail("bad_input: zero contact normal", t0)
-        normals = normals / nn[:, None] if nc else normals
         if not self.solver_available:
             return self._fail(f"solver_unavailable: {cfg.solver}", t0)
         try:
-            prog, built = self._get_program(contact_points, pn[:, 0], len(pairs))
+            prog, built = self._program(points, len(pairs))
         except ValueError as exc:
             return self._fail(f"bad_input: {exc}", t0)
         common = dict(program_built=built, program_id=prog.build_id)
 
         # ---------------- dynamics and contact terms (world frame, Drake's v)
         t_dyn0 = time.perf_counter()
-        H = plant.CalcMassMatrix(ctx)
-        C = plant.CalcBiasTerm(ctx) - plant.CalcGravityGeneralizedForces(ctx)
-        for j in self._damped:
-            s0, m_ = j.velocity_start(), j.num_velocities()
-            C[s0:s0 + m_] += j.GetDampingVector(ctx) * v[s0:s0 + m_]
-        Jc, Jdv, Ac, bc = prog.Jc, prog.Jdv, prog.Ac, prog.bc
-        r0 = 0
-        for frame, P, rows, basis in prog.groups:
-            Jc[rows] = plant.CalcJacobianTranslationalVelocity(ctx, _kV, frame, P, W, W)
-            Jdv[rows] = plant.CalcBiasTranslationalAcceleration(
-                ctx, _kV, frame, P, W, W).T.ravel()
-            R = frame.CalcRotationMatrixInWorld(ctx).matrix()
-            k, _, r = basis.shape
-            Pw = np.einsum("ab,kbr->kar", R, basis).reshape(3 * k, r).T  # (r, 3k)
-            Ac[r0:r0 + r] = Pw @ Jc[rows]
-            bc[r0:r0 + r] = Pw @ Jdv[rows]
-            r0 += r
-        prog.set_normals(normals, cfg.friction_coefficient, cfg.num_generators)
-        JtG = Jc.T @ prog.Gb  # (nv, nl)
+        H, C = dynamics_terms(plant, ctx, self._damped)
+        contacts = prog.contacts
+        contacts.update_jacobians(plant, ctx)
+        Ac, bc = prog.contact_rows.update(ctx)
+        contacts.set_normals(normals, cfg.friction_coefficient)
+        JtG = contacts.Jc.T @ contacts.Gb  # (nv, nl)
         t_dyn1 = time.perf_counter()
 
         # ---------------- tasks -> cost rows  (sum_k || sqrt(w_k) (J_k qdd - y_k) ||^2)
-        task_rows, task_rhs, task_w, used = [], [], [], []
-        names_seen: dict = {}
-        for task in tasks:
-            if not task.active or task.weight <= 0:
-                continue
-            try:
-                term = task.evaluate(plant, ctx)
-                des = task.desired_acceleration(term)
-                w = task.row_weight_vector(term.dim)
-            except Exception as exc:  # noqa: BLE001
-                return self._fail(f"task_error: {task.name}: {type(exc).__name__}: {exc}",
-                                  t0, **common)
-            name = task.name
-            if name in names_seen:
-                names_seen[name] += 1
-                name = f"{name}#{names_seen[name]}"
-            else:
-                names_seen[name] = 0
-            task_rows.append(term.J)
-            task_rhs.append(des - term.Jdot_v)
-            task_w.append(w)
-            used.append((name, task, term))
+        try:
+            terms, used = task_terms(tasks, plant, ctx, "PreImpactQp")
+        except ValueError as exc:
+            return self._fail(str(exc), t0, **common)
         t_task1 = time.perf_counter()
 
         # ---------------- coefficients
-        iq, il = prog.iq, prog.il
-        Q, bq = prog.Q, prog.bq
-        Q[:] = 0.0
-        bq[:] = 0.0
-        c0 = 0.0
-        if task_rows:
-            At = np.vstack(task_rows)
-            yt = np.concatenate(task_rhs)
-            wt = np.concatenate(task_w)
-            WA = At * wt[:, None]
-            Q[iq, iq] = 2.0 * (At.T @ WA)
-            bq[iq] = -2.0 * (WA.T @ yt)
-            c0 = float(yt @ (wt * yt))
-        Ha = H[self.act_v]
-        Ca = C[self.act_v]
-        wtau = cfg.torque_weight
-        Aeq, beq, A, lb, ub = prog.Aeq, prog.beq, prog.A, prog.lb, prog.ub
-        if self._tau_form:
-            Aeq[prog.r_dyn, iq] = H
-            Aeq[prog.r_dyn, il] = -JtG
-            beq[prog.r_dyn] = -C
-        else:
-            Aeq[prog.r_dyn, iq] = H[self.v_F]
-            Aeq[prog.r_dyn, il] = -JtG[self.v_F]
-            beq[prog.r_dyn] = -C[self.v_F]
-            if prog.r_tau is not None:
-                A[prog.r_tau, iq] = Ha
-                A[prog.r_tau, il] = -JtG[self.act_v]
-                lb[prog.r_tau] = -self.tau_max - Ca
-                ub[prog.r_tau] = self.tau_max - Ca
-            if wtau > 0:
-                # w_tau ||T x + Ca||^2 with T = [H_a, -(J^T G)_a]
-                T = np.hstack([Ha, -JtG[self.act_v]])
-                Q[:prog.n, :prog.n] += (2.0 * wtau) * (T.T @ T)
-                bq += (2.0 * wtau) * (T.T @ Ca)
-                c0 += wtau * float(Ca @ Ca)
-        Q[prog.diag] += prog.dg
-        vc = Ac @ v
-        if self._acc_mode:
-            Aeq[prog.r_ceq, iq] = Ac
-            beq[prog.r_ceq] = -bc - cfg.contact_velocity_gain * vc
-        else:
-            dT, vbar = cfg.control_period, cfg.contact_velocity_bound
-            A[prog.r_cin, iq] = Ac
-            lb[prog.r_cin] = (-vbar - vc) / dT - bc
-            ub[prog.r_cin] = (vbar - vc) / dT - bc
-        # joint position / velocity limits and the acceleration box -> simple bounds on qdd
-        qlo = np.full(nv, -np.inf)
-        qhi = np.full(nv, np.inf)
-        if cfg.qdd_bound is not None and math.isfinite(cfg.qdd_bound):
-            qlo[:] = -cfg.qdd_bound
-            qhi[:] = cfg.qdd_bound
-        jlo, jhi = self._joint_limit_bounds(q, v)
-        # the acceleration box wins over a joint-limit bound beyond it
-        box_lo, box_hi = qlo[self.jl_v], qhi[self.jl_v]
-        qlo[self.jl_v] = np.clip(jlo, box_lo, box_hi)
-        qhi[self.jl_v] = np.clip(jhi, box_lo, box_hi)
-        xl, xu = prog.xl, prog.xu
-        xl[iq] = qlo
-        xu[iq] = qhi
-        # self-collision velocity dampers
+        self._costs(prog, terms, H, C, JtG)
+        self._dynamics_rows(prog, H, C, JtG)
+        self._contact_rows(prog, Ac, bc, v)
+        qlo, qhi = self._acceleration_bounds(prog, q, v)
         dists = None
         if pairs:
-            dists = self._self_collision_rows(prog, ctx, pairs, query_object, v)
-        if not (np.isfinite(Q).all() and np.isfinite(bq).all() and np.isfinite(Aeq).all()
-                and np.isfinite(beq).all() and np.isfinite(A).all()
-                and not np.isnan(lb).any() and not np.isnan(ub).any()
-                and not np.isnan(xl).any() and not np.isnan(xu).any()):
+            A_sc, lo_sc, dists = self.dampers.update(ctx, query_object, pairs, v, prog.xi)
+            rows = prog.ineq("pairs")
+            prog.A[rows] = 0.0
+            prog.A[rows, prog.var("qdd")] = A_sc
+            prog.lb[rows] = lo_sc
+            prog.ub[rows] = np.inf
+        if not prog.finite():
             return self._fail("nan_input", t0, **common)
-        prog.cost.evaluator().UpdateCoefficients(Q.T, bq, c0, is_convex=True)
-        if prog.eq is not None:
-            prog.eq.evaluator().UpdateCoefficients(Aeq, beq)
-        if prog.lin is not None:
-            prog.lin.evaluator().UpdateCoefficients(A, lb, ub)
-        prog.bbox.evaluator().set_bounds(xl, xu)
-        t_upd1 = time.perf_counter()
+        prog.push()
         common.update(dynamics_time=t_dyn1 - t_dyn0, task_time=t_task1 - t_dyn1,
-                      update_time=t_upd1 - t0, qdd_lower=qlo.copy(), qdd_upper=qhi.copy(),
-                      self_collision_distances=dists)
+                      update_time=time.perf_counter() - t0, qdd_lower=qlo.copy(),
+                      qdd_upper=qhi.copy(), self_collision_distances=dists)
 
         # ---------------- solve
-        status, xs = self._attempt(prog, common)
-        relaxed = False
-        if xs is None and cfg.relax_limits_on_failure and (
-                cfg.joint_limits or cfg.velocity_limits or pairs):
-            # second attempt without the joint position / velocity bounds and the
-            # self-collision dampers (the acceleration box, torque limits, dynamics and
-            # contacts stay)
-            xl[iq] = -cfg.qdd_bound if self._qdd_box else -np.inf
-            xu[iq] = cfg.qdd_bound if self._qdd_box else np.inf
-            prog.bbox.evaluator().set_bounds(xl, xu)
-            if pairs:
-                A[prog.r_sc] = 0.0
-                lb[prog.r_sc] = -np.inf
-                prog.lin.evaluator().UpdateCoefficients(A, lb, ub)
-            first_status, first_time = status, common["solve_time"]
-            status, xs = self._attempt(prog, common)
-            common["solve_time"] += first_time
-            if xs is None:
-                status = first_status
-            else:
-                relaxed = True
-                status = f"{status}_limits_relaxed"
+        status, xs, relaxed = self._solve_relaxing(prog, common, bool(pairs))
         if xs is None:
             return self._fail(status, t0, **common)
-        prog.x_prev = xs.copy()
-        qdd = xs[iq].copy()
-        lam = xs[il].copy()
+        return self._solution(prog, xs, status, relaxed, H, C, JtG, used, common, t0)
+
+    # ---------------------------------------------------------------------------------
+    def _costs(self, prog, terms, H, C, JtG) -> None:
+        cfg = self.config
+        iq = prog.var("qdd")
+        prog.Q[:] = 0.0
+        prog.bq[:] = 0.0
+        prog.c0 = 0.0
+        add_task_costs(prog, terms, None, None, iq)
+        wtau = cfg.torque_weight
+        if not self._tau_form and wtau > 0:
+            # w_tau ||T x + Ca||^2 with T = [H_a, -(J^T G)_a] over (qdd, lambda)
+            act_v = self.actuators.act_v
+            Ca = C[act_v]
+            T = np.hstack([H[act_v], -JtG[act_v]])
+            prog.Q += (2.0 * wtau) * (T.T @ T)
+            prog.bq += (2.0 * wtau) * (T.T @ Ca)
+            prog.c0 += wtau * float(Ca @ Ca)
+        prog.Q[prog.diag] += prog.dg
+
+    def _dynamics_rows(self, prog, H, C, JtG) -> None:
+        """H qdd + C = S^T tau + J^T G lambda: every row ("tau": -S^T tau is constant in
+        Aeq) or the unactuated rows plus the torque box on the actuated ones
+        ("eliminated")."""
+        iq, il = prog.var("qdd"), prog.var("lam")
+        rows = prog.eq("dynamics")
         if self._tau_form:
-            tau = xs[prog.it].copy()
+            prog.Aeq[rows, iq] = H
+            prog.Aeq[rows, il] = -JtG
+            prog.beq[rows] = -C
+            return
+        a = self.actuators
+        prog.Aeq[rows, iq] = H[a.v_F]
+        prog.Aeq[rows, il] = -JtG[a.v_F]
+        prog.beq[rows] = -C[a.v_F]
+        torque = prog.ineq("torque")
+        if torque.stop > torque.start:
+            prog.A[torque, iq] = H[a.act_v]
+            prog.A[torque, il] = -JtG[a.act_v]
+            prog.lb[torque] = -self.tau_max - C[a.act_v]
+            prog.ub[torque] = self.tau_max - C[a.act_v]
+
+    def _contact_rows(self, prog, Ac, bc, v) -> None:
+        cfg = self.config
+        iq = prog.var("qdd")
+        vc = Ac @ v
+        if self._acc_mode:
+            rows = prog.eq("contact")
+            prog.Aeq[rows, iq] = Ac
+            prog.beq[rows] = -bc - cfg.contact_velocity_gain * vc
         else:
-            tau = Ha @ qdd + Ca - JtG[self.act_v] @ lam
-        forces = (prog.Gb @ lam).reshape(prog.nc, 3)
-        task_costs = {name: task.cost(term, qdd) for name, task, term in used}
-        sol = PreImpactSolution(
-            success=True, status=status, qdd=qdd, tau=tau, lambda_=lam,
-            contact_forces_W=forces, cost=0.5 * float(xs @ (Q @ xs)) + float(bq @ xs) + c0,
-            task_costs=task_costs, task_terms={name: term for name, _, term in used},
-            limits_relaxed=relaxed, **common)
-        sol.total_time = time.perf_counter() - t0
-        return sol
+            rows = prog.ineq("contact")
+            dT, vbar = self.control_period, cfg.contact_velocity_bound
+            prog.A[rows, iq] = Ac
+            prog.lb[rows] = (-vbar - vc) / dT - bc
+            prog.ub[rows] = (vbar - vc) / dT - bc
+
+    def _acceleration_bounds(self, prog, q, v):
+        """Joint position / velocity limits and the acceleration box as bounds on qdd
+        (the box wins over a joint-limit bound beyond it)."""
+        cfg = self.config
+        qlo = np.full(self.nv, -np.inf)
+        qhi = np.full(self.nv, np.inf)
+        if self._qdd_box:
+            qlo[:] = -cfg.qdd_bound
+            qhi[:] = cfg.qdd_bound
+        jlo, jhi = self.limits.bounds(q, v)
+        vi = self.limits.v_index
+        box_lo, box_hi = qlo[vi], qhi[vi]
+        qlo[vi] = np.clip(jlo, box_lo, box_hi)
+        qhi[vi] = np.clip(jhi, box_lo, box_hi)
+        iq = prog.var("qdd")
+        prog.xl[iq] = qlo
+        prog.xu[iq] = qhi
+        return qlo, qhi
+
+    def _solve_relaxing(self, prog, common, has_pairs: bool):
+        """(status, x, relaxed): one attempt; when it fails and the config allows it, a
+        second without the joint position / velocity bounds and the self-collision
+        dampers (the acceleration box, torque limits, dynamics and contacts stay)."""
+        cfg = self.config
+        status, xs = self._attempt(prog, common)
+        if xs is not None or not cfg.relax_limits_on_failure or not (
+                cfg.joint_limits or cfg.velocity_limits or has_pairs):
+            return status, xs, False
+        iq = prog.var("qdd")
+        prog.xl[iq] = -cfg.qdd_bound if self._qdd_box else -np.inf
+        prog.xu[iq] = cfg.qdd_bound if self._qdd_box else np.inf
+        prog.bbox.evaluator().set_bounds(prog.xl, prog.xu)
+        if has_pairs:
+            rows = prog.ineq("pairs")
+            prog.A[rows] = 0.0
+            prog.lb[rows] = -np.inf
+            prog.lin.evaluator().UpdateCoefficients(prog.A, prog.lb, prog.ub)
+        first_status, first_time = status, common["solve_time"]
+        status, xs = self._attempt(prog, common)
+        common["solve_time"] += first_time
+        if xs is None:
+            return first_status, None, False
+        return f"{status}_limits_relaxed", xs, True
 
     def _attempt(self, prog, common):
         """One solver call on prog: (status, x or None); fills the timings of common."""
@@ -764,73 +463,21 @@ class PreImpactQp:
         common.pop("optimal_cost", None)  # this QP reports its cost with the constant term
         return out
 
-    def signed_distance_terms(self, plant_context, query_object, pairs):
-        """(d, J_d, Jdot_v_d) of robot geometry pairs [(GeometryId A, GeometryId B)].
-
-        d: (np,) signed distances (SceneGraph, unfiltered); J_d: (np, nv), d_dot = J_d v,
-        the witness-point Jacobians along the witness normal n (from B toward A):
-        J_d = n^T (J_Ca - J_Cb) with the witness points Ca, Cb fixed in their bodies;
-        Jdot_v_d = n . (a_vp,Ca - a_vp,Cb) (the rotation of n is neglected). Raises on a
-        geometry that is not on a body of the plant or a shape pair SceneGraph cannot
-        handle.
-        """
-        plant, W = self.plant, self._world
-        ctx = plant_context
-        inspector = query_object.inspector()
-        npairs = len(pairs)
-        d = np.empty(npairs)
-        J = np.empty((npairs, self.nv))
-        b = np.empty(npairs)
-        for i, (ga, gb) in enumerate(pairs):
-            sdp = query_object.ComputeSignedDistancePairClosestPoints(ga, gb)
-            n = np.asarray(sdp.nhat_BA_W, dtype=float).reshape(3)
-            if sdp.id_A == ga:
-                p_a, p_b = sdp.p_ACa, sdp.p_BCb
-            else:  # returned in the other order: the normal points toward gb
-                p_a, p_b = sdp.p_BCb, sdp.p_ACa
-                n = -n
-            fa, X_a = self._geometry(inspector, ga)
-            fb, X_b = self._geometry(inspector, gb)
-            pa = X_a.multiply(np.asarray(p_a, dtype=float).reshape(3))
-            pb = X_b.multiply(np.asarray(p_b, dtype=float).reshape(3))
-            Ja = plant.CalcJacobianTranslationalVelocity(ctx, _kV, fa, pa, W, W)
-            Jb = plant.CalcJacobianTranslationalVelocity(ctx, _kV, fb, pb, W, W)
-            ba = plant.CalcBiasTranslationalAcceleration(ctx, _kV, fa, pa, W, W).reshape(3)
-            bb = plant.CalcBiasTranslationalAcceleration(ctx, _kV, fb, pb, W, W).reshape(3)
-            d[i] = float(sdp.distance)
-            J[i] = n @ (Ja - Jb)
-            b[i] = float(n @ (ba - bb))
-        return d, J, b
-
-    def _self_collision_rows(self, prog, ctx, pairs, query_object, v):
-        """Write the damper rows J_d qdd >= lb_d; returns the signed distances."""
-        cfg = self.config
-        A, lb, ub = prog.A, prog.lb, prog.ub
-        di = cfg.self_collision_interaction_distance
-        ds = cfg.self_collision_safety_distance
-        dT = cfg.control_period
-        ids = tuple(pairs)
-        if prog.pair_ids != ids:
-            prog.pair_ids = ids
-            prog.xi[:] = np.nan
-        d, Jd, bd = self.signed_distance_terms(ctx, query_object, pairs)
-        ddot = Jd @ v
-        rows = np.arange(prog.r_sc.start, prog.r_sc.stop)
-        A[rows, :] = 0.0
-        ub[rows] = np.inf
-        lb[rows] = -np.inf
-        for i in range(len(pairs)):
-            if not (d[i] < di and np.isfinite(Jd[i]).all()):
-                prog.xi[i] = np.nan
-                continue
-            if cfg.self_collision_damping is not None:
-                xi = cfg.self_collision_damping
-            else:
-                if np.isnan(prog.xi[i]):  # entering the interaction zone
-                    gap = d[i] - ds
-                    prog.xi[i] = cfg.self_collision_damping_offset + (
-                        max(0.0, -ddot[i]) * (di - ds) / gap if gap > 1e-6 else 0.0)
-                xi = prog.xi[i]
-            A[rows[i], prog.iq] = Jd[i]
-            lb[rows[i]] = (-xi * (d[i] - ds) / (di - ds) - ddot[i]) / dT - bd[i]
-        return d
+    def _solution(self, prog, xs, status, relaxed, H, C, JtG, used, common, t0):
+        iq, il = prog.var("qdd"), prog.var("lam")
+        qdd = xs[iq].copy()
+        lam = xs[il].copy()
+        if self._tau_form:
+            tau = xs[prog.var("tau")].copy()
+        else:
+            act_v = self.actuators.act_v
+            tau = H[act_v] @ qdd + C[act_v] - JtG[act_v] @ lam
+        task_costs = {name: task.cost(term, qdd) for name, task, term in used}
+        sol = PreImpactSolution(
+            success=True, status=status, qdd=qdd, tau=tau, lambda_=lam,
+            contact_forces_W=prog.contacts.forces(lam),
+            cost=0.5 * float(xs @ (prog.Q @ xs)) + float(prog.bq @ xs) + prog.c0,
+            task_costs=task_costs, task_terms={name: term for name, _, term in used},
+            limits_relaxed=relaxed, **common)
+        sol.total_time = time.perf_counter() - t0
+        return sol

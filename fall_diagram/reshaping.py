@@ -9,13 +9,13 @@ accelerations; they are integrated over one control period from the measured sta
 q_ref, v_ref for the motors that have not touched yet.
 """
 
-import dataclasses as dc
 from typing import Optional
 
 import numpy as np
 
 from fall_diagram.gain_qp import ContactPoint
-from fall_diagram.preimpact_qp import PreImpactQp, PreImpactQpConfig
+from fall_diagram.config import ReshapingConfig
+from fall_diagram.preimpact_qp import PreImpactQp
 from fall_diagram.tasks import (
     PostureTask,
     RelativeDistanceTask,
@@ -28,48 +28,6 @@ from fall_diagram.tasks import (
 HANDS = ("r_hand", "l_hand")
 # A sole corner counts as touching when this close to the floor (m).
 CORNER_CONTACT_HEIGHT = 0.002
-
-
-@dc.dataclass
-class ReshapingConfig:
-    # Run the pre-impact stage after a detected fall (all methods: it precedes the gains).
-    enabled: bool = True
-    # Fall type: None = the nearer of front and back (paper IV-C.1, Fig. 3); True = front;
-    # False = back.
-    front: Optional[bool] = None
-    # Vector orientation task (eqs. 3-5): torso lateral axis _|_ fall direction.
-    orientation_weight: float = 100.0
-    orientation_kp: float = 100.0
-    # Hands' positions in their surfaces' frames, x and y (IV-C.3), towards the BIPs.
-    hand_position_weight: float = 30.0
-    hand_position_kp: float = 100.0
-    # Relative distance of the two hands to their surfaces (eqs. 6-9): equal, so that they
-    # touch together.
-    relative_distance_weight: float = 5.0
-    relative_distance_kp: float = 40.0
-    # A hand heading for a raised surface (table, box, step) first keeps this height (m)
-    # above the surface's plane until it is over the surface, so that it lands on the top
-    # rather than against the near edge (beyond the paper).
-    raised_surface_clearance: float = 0.12
-    clearance_weight: float = 300.0
-    clearance_kp: float = 400.0
-    # Posture task: bend the knees (lower the CoM, avoid the singular straight-leg falls of
-    # the paper's ref. [1]); other joints towards their initial posture.
-    posture_weight: float = 1.0
-    posture_kp: float = 20.0
-    # Knee flexion target (rad) during the fall; hips and ankles take half of it each.
-    knee_bend: float = 0.9
-    # Self-collision avoidance: velocity dampers on the signed distances of these robot
-    # collision-geometry pairs (names as in the model, "<link>_<tag>"), from SceneGraph.
-    self_collision_pairs: list[list[str]] = dc.field(default_factory=lambda: [
-        ["r_wrist_hand", "torso_torso"], ["l_wrist_hand", "torso_torso"],
-        ["r_wrist_hand", "body_pelvis"], ["l_wrist_hand", "body_pelvis"],
-        ["r_wrist_hand", "l_wrist_hand"],
-        ["R_ELBOW_P_LINK_elbow", "torso_torso"], ["L_ELBOW_P_LINK_elbow", "torso_torso"],
-        ["R_KNEE_P_LINK_knee", "L_KNEE_P_LINK_knee"],
-    ])
-    # The pre-impact whole-body QP (docs/tasks.md); its control_period is the controller's.
-    qp: PreImpactQpConfig = dc.field(default_factory=PreImpactQpConfig)
 
 
 class Reshaper:
@@ -89,8 +47,7 @@ class Reshaper:
         self.period = period
         self.sole_points = sole_points  # impact body number -> its contact points
         plant = robot.plant
-        qp_config = dc.replace(config.qp, control_period=period)
-        self.qp = PreImpactQp(plant, qp_config)
+        self.qp = PreImpactQp(plant, config.qp, control_period=period)
         self.context = plant.CreateDefaultContext()
         c = config
         q_post = np.array(q_init, dtype=float)

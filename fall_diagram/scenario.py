@@ -8,7 +8,7 @@ A scenario file holds one or more named scenarios at its top level::
       controller: {method: stiff}
 
 Unknown keys and wrong types are rejected with a message naming the file, the scenario and
-the field (`ScenarioError`). Every tunable number has its default here, with a comment.
+the field (`ScenarioError`). The schema and every default live in ``fall_diagram.config``.
 """
 
 
@@ -20,231 +20,15 @@ from pathlib import Path
 from typing import Any
 
 from pydrake.common.yaml import yaml_load, yaml_load_typed
-from pydrake.multibody.plant import MultibodyPlantConfig
 
-from fall_diagram.gain_qp import GainQpConfig
-from fall_diagram.reshaping import ReshapingConfig
+from fall_diagram.config import METHODS, Scenario
 
-METHODS = ("stiff", "oneshot", "zero", "adaptive")
+__all__ = ["METHODS", "Scenario", "ScenarioError", "load_scenario", "scenario_names",
+           "check_against_schema", "validate_scenario", "resolve_path"]
 
 
 class ScenarioError(ValueError):
     """A user mistake in a scenario file: the message names the file and the field."""
-
-
-def _default_plant_config() -> MultibodyPlantConfig:
-    # Discrete plant at 1 ms, point contact, Drake's SAP solver with its "lagged" convex
-    # approximation: Hunt-Crossley dissipation, so an impact force grows from zero instead of
-    # jumping (docs/method.md). The stiff explicit PD is stable at this step thanks to the
-    # drives' reflected inertia.
-    return MultibodyPlantConfig(
-        time_step=0.001,
-        contact_model="point",
-        discrete_contact_approximation="lagged",
-        penetration_allowance=0.001,
-        stiction_tolerance=0.0001,
-    )
-
-
-@dc.dataclass
-class ModelConfig:
-    # Robot description: a package:// URL, or a path relative to the scenario file.
-    file: str = "package://fall_diagram_models/hrp4/hrp4.urdf"
-    # Extra package.xml files (paths relative to the scenario file) for package:// URLs.
-    package_xmls: list[str] = dc.field(default_factory=list)
-    # HRP-4 joint / link name (as in the reference description) -> name in `file`, for a
-    # model whose names differ. Names not listed are used as they are.
-    name_map: dict[str, str] = dc.field(default_factory=dict)
-
-
-@dc.dataclass
-class InitialConfig:
-    # Height (m) of the lowest sole point above the floor at release.
-    drop_height: float = 1.0
-    # Base (waist) orientation at release, roll-pitch-yaw (rad).
-    base_rpy: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    # Base horizontal position (m).
-    base_xy: list[float] = dc.field(default_factory=lambda: [0.0, 0.0])
-    # Joint positions (rad) by HRP-4 joint name; joints not listed start at 0.
-    joint_positions: dict[str, float] = dc.field(default_factory=dict)
-    # Base linear velocity in world (m/s) at release.
-    base_velocity: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
-
-
-@dc.dataclass
-class BoxConfig:
-    # Name (unique): geometry "env/<name>", landing surfaces "<name>/<face>".
-    name: str = "box"
-    # Centre (m) and orientation (roll pitch yaw, rad) in the world.
-    center: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.5])
-    rpy: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    # Size along the box's x, y, z (m).
-    size: list[float] = dc.field(default_factory=lambda: [1.0, 1.0, 1.0])
-    # Coulomb friction.
-    friction: float = 0.8
-    # Faces offered to the landing-point search as candidate impact surfaces: any of top,
-    # front (+x), back (-x), left (+y), right (-y), bottom.
-    landing_faces: list[str] = dc.field(default_factory=lambda: ["top"])
-    # Display colour (RGBA).
-    color: list[float] = dc.field(default_factory=lambda: [0.55, 0.45, 0.35, 1.0])
-
-
-@dc.dataclass
-class EnvironmentConfig:
-    # Height (m) of the floor plane.
-    floor_height: float = 0.0
-    # Coulomb friction of the floor (static = dynamic).
-    floor_friction: float = 0.8
-    # Point-contact stiffness of the floor (N/m): much stiffer than the robot's pads, whose
-    # compliance (models/hrp4, docs/model.md) then sets the contact's.
-    floor_stiffness: float = 1.0e7
-    # SAP dissipation time scale of the floor (s); added to the pads' own.
-    floor_relaxation_time: float = 0.0
-    # Half-size (m) of the floor rectangle offered to the landing search.
-    floor_half_size: float = 10.0
-    # Tables, walls, boxes, steps: welded boxes, collision geometry and landing surfaces.
-    boxes: list[BoxConfig] = dc.field(default_factory=list)
-
-
-@dc.dataclass
-class PushConfig:
-    # HRP-4 link pushed.
-    body: str = "torso"
-    # Force (N) in the world frame, applied at `point` ...
-    force: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    # ... a point of the body, in the body frame (m).
-    point: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    # Start time and duration (s).
-    start: float = 0.1
-    duration: float = 0.1
-
-
-@dc.dataclass
-class FallDetectionConfig:
-    # Run the fall detector (IV step 1). Off: never detects (the drop test needs none).
-    enabled: bool = True
-    # A fall when the capture point leaves the support polygon (feet in contact) by more
-    # than this (m) ...
-    capture_point_margin: float = 0.02
-    # ... or the torso tilts more than this from vertical (rad) ...
-    tilt_threshold: float = 0.35
-    # ... or the waist's angular speed exceeds this (rad/s).
-    angular_velocity_threshold: float = 2.0
-    # Minimum horizontal CoM displacement (m) for eq. (2)'s direction; before that, the
-    # direction of the capture point from the support polygon's centre.
-    direction_min_displacement: float = 0.005
-
-
-@dc.dataclass
-class GainTable:
-    # Per-joint overrides (Nm/rad); joints not listed use the HRP-class defaults of
-    # fall_diagram.robot.DEFAULT_GAINS (JVRC-1 figures, see docs/model.md).
-    kp: dict[str, float] = dc.field(default_factory=dict)
-    # Per-joint overrides (Nm s/rad).
-    kd: dict[str, float] = dc.field(default_factory=dict)
-
-
-@dc.dataclass
-class OneshotConfig:
-    # Predefined static low gains switched on at impact (the paper's ref. [1]; its values
-    # are not published), as a fraction of the stiff gains (docs/reproduction.md has the
-    # sweep: at 1 % and above the legs of this model hold the 1 m drop) ...
-    kp_scale: float = 0.002
-    kd_scale: float = 0.02
-    # ... or per-joint absolute values (Nm/rad, Nm s/rad), which take precedence.
-    kp: dict[str, float] = dc.field(default_factory=dict)
-    kd: dict[str, float] = dc.field(default_factory=dict)
-    # "chains": only the motors of the chains whose bodies touched (like the adaptive QP's
-    # selected joints); "all": every motor switches at the first impact.
-    scope: str = "chains"
-
-
-@dc.dataclass
-class ZeroConfig:
-    # Servo-off at impact: "all" motors at the first impact, or only the impacted "chains".
-    scope: str = "all"
-
-
-@dc.dataclass
-class ControllerConfig:
-    # Gain strategy: stiff | oneshot | zero | adaptive.
-    method: str = "stiff"
-    # Period (s) of the controller (gains and references); the PD runs at the plant step.
-    control_period: float = 0.005
-    # Run an extra controller tick at the first plant step after a new impact (an
-    # impact-detection interrupt), rather than waiting up to a control period.
-    impact_triggered_tick: bool = True
-    # Normal force (N) above which an impact body counts as touching.
-    impact_force_threshold: float = 5.0
-    # Default high gains (all methods before impact; non-selected joints after).
-    stiff: GainTable = dc.field(default_factory=GainTable)
-    oneshot: OneshotConfig = dc.field(default_factory=OneshotConfig)
-    zero: ZeroConfig = dc.field(default_factory=ZeroConfig)
-    # The pre-impact stage (paper IV-C): reshaping tasks in the whole-body QP, for every
-    # method, from the detected fall until each chain's impact.
-    reshaping: ReshapingConfig = dc.field(default_factory=ReshapingConfig)
-    # The adaptive-gains QP (paper section V); its control_period is this control_period.
-    # solver "auto": DAQP where Drake has it (>= 1.52), else Clarabel (docs/performance.md).
-    adaptive: GainQpConfig = dc.field(default_factory=lambda: GainQpConfig(solver="auto"))
-    # Adaptive gains never exceed this fraction of each joint's stiff Kp (the paper relaxes
-    # the default high gains; above them the held gain over-reacts between ticks).
-    adaptive_k_max_stiff_ratio: float = 1.0
-    # The adaptive QP's CoM task (paper eq. 14): CoM over the touching bodies' centre,
-    # damped vertically; off: posture task only.
-    adaptive_com_task: bool = True
-    # ... and B stays below this fraction of the explicit PD's stability limit at the plant
-    # step, 2 I_drive / time_step (I_drive: the joint's reflected drive inertia).
-    adaptive_b_max_stability_ratio: float = 0.5
-
-
-@dc.dataclass
-class RecordingConfig:
-    # Record the run in Meshcat and write recording.html.
-    enabled: bool = True
-    # Frames per second of the recorded animation.
-    frames_per_second: float = 60.0
-
-
-@dc.dataclass
-class StopAtRestConfig:
-    # End the run once the robot has been at rest for `settle_time`, after its last impact
-    # and after the last push has ended; `duration` is then the maximum. Campaign runs turn
-    # it on (docs/campaigns.md). At rest: over the stretch, the waist and the CoM stay
-    # within the thresholds below of where they were at its start (net motion, so that
-    # the contact chatter of a robot lying on the floor does not count as motion).
-    enabled: bool = False
-    # How long the robot must stay put (s). An unstable stance diverges with a time
-    # constant of about sqrt(z_com / g) = 0.25 s: it cannot stay put this long.
-    settle_time: float = 1.0
-    # Largest displacement of the waist over the stretch (m).
-    base_translation: float = 0.01
-    # Largest rotation of the waist over the stretch (rad).
-    base_rotation: float = 0.02
-    # Largest displacement of the centre of mass over the stretch (m).
-    com_translation: float = 0.01
-
-
-@dc.dataclass
-class Scenario:
-    # Simulated time (s).
-    duration: float = 2.0
-    model: ModelConfig = dc.field(default_factory=ModelConfig)
-    initial: InitialConfig = dc.field(default_factory=InitialConfig)
-    environment: EnvironmentConfig = dc.field(default_factory=EnvironmentConfig)
-    # Drake's MultibodyPlantConfig (time_step, contact_model, discrete_contact_approximation, ...).
-    plant: MultibodyPlantConfig = dc.field(default_factory=_default_plant_config)
-    controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
-    # External pushes that start a fall (ExternallyAppliedSpatialForce).
-    pushes: list[PushConfig] = dc.field(default_factory=list)
-    fall_detection: FallDetectionConfig = dc.field(default_factory=FallDetectionConfig)
-    recording: RecordingConfig = dc.field(default_factory=RecordingConfig)
-    # End the run when the fall is over (at rest), before `duration`.
-    stop_at_rest: StopAtRestConfig = dc.field(default_factory=StopAtRestConfig)
-    # Output directory (relative to the current directory) when the command line gives none.
-    output_dir: str = "out"
-    # Filled by the loader: the scenario's name and the folder of its file (for relative paths).
-    name: str = ""
-    base_dir: str = ""
 
 
 def scenario_names(filename: str | Path) -> list[str]:
@@ -291,10 +75,7 @@ def load_scenario(
         filename=str(filename), private=True
     )
     raw = raw_root.get(scenario_name) or {}
-    problem = check_against_schema(raw, Scenario, "")
-    if not problem and "control_period" in ((raw.get("controller") or {}).get("adaptive") or {}):
-        problem = ("field 'controller.adaptive.control_period': set "
-                   "'controller.control_period' instead (the QP runs at the control period)")
+    problem = _control_period_hint(raw) or check_against_schema(raw, Scenario, "")
     if problem:
         raise ScenarioError(f"{where}: scenario '{scenario_name}': {problem}")
     try:
@@ -311,6 +92,24 @@ def load_scenario(
     scenario.base_dir = str(Path(filename).resolve().parent) if filename else str(Path.cwd())
     validate_scenario(scenario, where)
     return scenario
+
+
+def _control_period_hint(raw: dict) -> str | None:
+    """The QPs run at controller.control_period: a period set on a QP gets that hint."""
+    controller = raw.get("controller") or {}
+    if not isinstance(controller, dict):
+        return None
+    adaptive = controller.get("adaptive") or {}
+    reshaping = controller.get("reshaping") or {}
+    for path, node in (("controller.adaptive", adaptive),
+                       ("controller.adaptive.qp", (adaptive.get("qp") or {})
+                        if isinstance(adaptive, dict) else {}),
+                       ("controller.reshaping.qp", (reshaping.get("qp") or {})
+                        if isinstance(reshaping, dict) else {})):
+        if isinstance(node, dict) and "control_period" in node:
+            return (f"field '{path}.control_period': set 'controller.control_period' "
+                    "instead (both QPs run at the control period)")
+    return None
 
 
 def _fields(schema) -> dict[str, Any]:
@@ -432,10 +231,10 @@ def validate_scenario(s: Scenario, where: str) -> None:
         f"must be a whole multiple of plant.time_step ({dt})",
     )
     _check(c.impact_force_threshold > 0, where, "controller.impact_force_threshold", "must be > 0")
-    _check(c.adaptive_k_max_stiff_ratio > 0, where, "controller.adaptive_k_max_stiff_ratio",
+    _check(c.adaptive.k_max_stiff_ratio > 0, where, "controller.adaptive.k_max_stiff_ratio",
            "must be > 0")
-    _check(c.adaptive_b_max_stability_ratio > 0, where,
-           "controller.adaptive_b_max_stability_ratio", "must be > 0 (above 1 the explicit PD "
+    _check(c.adaptive.b_max_stability_ratio > 0, where,
+           "controller.adaptive.b_max_stability_ratio", "must be > 0 (above 1 the explicit PD "
            "may be unstable at the plant step)")
     for name, scope in (("oneshot", c.oneshot.scope), ("zero", c.zero.scope)):
         _check(scope in ("all", "chains"), where, f"controller.{name}.scope", "'all' or 'chains'")

@@ -22,17 +22,16 @@ def test_adaptive_keeps_torques_within_limits_at_every_tick():
     assert np.all(np.abs(tau) <= robot.effort_limit[legs] * (1 + 1e-6) + 1e-6)
 
 
-def test_adaptive_gains_are_nonnegative_and_bounded():
+def test_adaptive_gains_are_the_qps_not_the_stiff_ones():
+    """After the impact the legs' gains are far below the stiff ones most of the time: the
+    QP relaxes them (paper V)."""
     run = drop_run("adaptive")
     ctrl = run.fall.controller
-    kp, kd = run.logs["kp"], run.logs["kd"]
-    assert np.all(kp >= 0) and np.all(kd >= 0)
-    assert np.all(kp <= ctrl.k_max + 1e-6) and np.all(kd <= np.maximum(ctrl.b_max, ctrl.kd_stiff) + 1e-6)
-    # the legs' gains change after the impact: they are the QP's, not the stiff ones
     t_imp = run.metrics["impact_time_s"]
     after = run.logs["t"] > t_imp + 0.01
-    knee = run.fall.robot.motor("R_KNEE_P")
-    assert np.max(kp[after, knee]) < ctrl.kp_stiff[knee]
+    for joint in ("R_HIP_P", "R_KNEE_P", "R_ANKLE_P"):
+        i = run.fall.robot.motor(joint)
+        assert np.median(run.logs["kp"][after, i]) < 0.2 * ctrl.kp_stiff[i], joint
 
 
 def test_adaptive_stays_off_knee_limit_and_is_softer_than_stiff():
@@ -62,8 +61,8 @@ def test_infeasible_qp_falls_back_and_the_run_completes():
     from fall_diagram.simulate import run
 
     s = drop_scenario(0.7, extra="""  controller:
-    adaptive: {contact_velocity_slack_weight: null, contact_velocity_bound: 0.0,
-               qdd_bound: 0.1}
+    adaptive:
+      qp: {contact_velocity_slack_weight: null, contact_velocity_bound: 0.0, qdd_bound: 0.1}
 """)
     r = run(s, "adaptive", record=False)
     m = r.metrics

@@ -46,9 +46,20 @@ FOOT_Y = (-0.05, 0.05)
 
 
 
+DT = 0.005  # the control period of these tests (s): Delta T of eq. (11)
+
+
+def make_gain_qp(plant, config=None, selected=None, **kw) -> GainQp:
+    return GainQp(plant, config, control_period=DT, selected_joints=selected, **kw)
+
+
 def HardCfg(**kw) -> GainQpConfig:
-    """The paper's hard eq. (11) (no slack): these tests check its constraint semantics."""
+    """The paper's hard eq. (11) (no slack): these tests check its constraint semantics,
+    with Clarabel unless a test names its solver (an interior-point method: DAQP, the
+    "auto" choice, cycles on the reduced formulation of some of these hand-built states,
+    docs/performance.md)."""
     kw.setdefault("contact_velocity_slack_weight", None)
+    kw.setdefault("solver", "clarabel")
     return GainQpConfig(**kw)
 
 def _leg(side: str, y: float, effort: float) -> str:
@@ -272,7 +283,7 @@ def check_contact_velocity(case, qp, sol):
     plant, ctx, cfg = case.plant, case.ctx, qp.config
     W = plant.world_frame()
     v = plant.GetVelocities(ctx)
-    dT = cfg.control_period
+    dT = DT
     tol = 1e-6 + 1e-7 * np.abs(sol.qdd).max() * dT
     if cfg.contact_velocity_mode == "body":
         bodies = list(dict.fromkeys(c.body_name for c in case.points))
@@ -342,7 +353,7 @@ def _require(solver):
 def test_moving_contact_state_satisfies_equations(solver, formulation):
     _require(solver)
     case = biped_case()
-    qp = GainQp(case.plant, HardCfg(solver=solver, formulation=formulation),
+    qp = make_gain_qp(case.plant, HardCfg(solver=solver, formulation=formulation),
                 case.selected)
     sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
     check_solution(case, qp, sol)
@@ -361,7 +372,7 @@ def test_solvers_and_formulations_agree():
     for solver, formulation in SOLVER_FORMULATIONS:
         if solver not in available_solvers():
             continue
-        qp = GainQp(case.plant, HardCfg(solver=solver, formulation=formulation),
+        qp = make_gain_qp(case.plant, HardCfg(solver=solver, formulation=formulation),
                     case.selected)
         sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
         assert sol.success, (solver, formulation, sol.status)
@@ -376,7 +387,7 @@ def test_solvers_and_formulations_agree():
 @pytest.mark.parametrize("mode", ["body", "3d", "normal"])
 def test_contact_velocity_modes(mode):
     case = biped_case(seed=1)
-    qp = GainQp(case.plant, HardCfg(contact_velocity_mode=mode), case.selected)
+    qp = make_gain_qp(case.plant, HardCfg(contact_velocity_mode=mode), case.selected)
     sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
     check_solution(case, qp, sol)
     check_contact_velocity(case, qp, sol)
@@ -390,7 +401,7 @@ def test_static_stance_forces_sum_to_weight(formulation):
     qa, _ = actuated_qv(case.plant, case.ctx)
     com = case.plant.CalcCenterOfMassPositionInWorld(case.ctx)
     cfg = HardCfg(formulation=formulation, gain_weight=1e-9, lambda_weight=1e-9)
-    qp = GainQp(case.plant, cfg, case.selected)
+    qp = make_gain_qp(case.plant, cfg, case.selected)
     case.q_ref = q_ref
     sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa, com_target=com)
     check_solution(case, qp, sol)
@@ -417,7 +428,7 @@ def test_overdamping_and_gain_upper_bounds():
     # Without bounds the stance needs K around 300: k_max = 200 must be active.
     cfg = HardCfg(overdamping_ratio=0.1, k_max=200.0, b_max=1000.0,
                        gain_weight=1e-9)
-    qp = GainQp(case.plant, cfg, case.selected)
+    qp = make_gain_qp(case.plant, cfg, case.selected)
     sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa)
     check_solution(case, qp, sol)
     assert np.all(sol.K_S <= 200.0 + 1e-6)
@@ -427,7 +438,7 @@ def test_overdamping_and_gain_upper_bounds():
     # moving state: B >= c K too
     mc = biped_case(seed=2)
     cfg = HardCfg(overdamping_ratio=0.5, k_max=2000.0, b_max=2000.0)
-    qp = GainQp(mc.plant, cfg, mc.selected)
+    qp = make_gain_qp(mc.plant, cfg, mc.selected)
     sol = qp.solve(mc.ctx, mc.points, mc.q_ref, mc.v_ref, mc.q_posture)
     check_solution(mc, qp, sol)
     assert np.all(sol.B_S >= 0.5 * sol.K_S - 1e-6)
@@ -438,7 +449,7 @@ def test_overdamping_and_gain_upper_bounds():
 def test_program_cached_and_updated_in_place(formulation):
     case = biped_case(seed=4)
     cfg = HardCfg(formulation=formulation)
-    qp = GainQp(case.plant, cfg, case.selected)
+    qp = make_gain_qp(case.plant, cfg, case.selected)
     s1 = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
     assert s1.success and s1.program_built and qp.num_builds == 1
     prog1 = qp.last_program.prog
@@ -448,7 +459,7 @@ def test_program_cached_and_updated_in_place(formulation):
     assert s2.success and not s2.program_built and qp.num_builds == 1
     assert qp.last_program.prog is prog1 and s2.program_id == s1.program_id
     # ...and the in-place update gives what a freshly built program gives
-    fresh = GainQp(other.plant, cfg, other.selected).solve(
+    fresh = make_gain_qp(other.plant, cfg, other.selected).solve(
         other.ctx, other.points, other.q_ref, other.v_ref, other.q_posture)
     np.testing.assert_allclose(s2.qdd, fresh.qdd, rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(s2.tau_S, fresh.tau_S, rtol=1e-5, atol=1e-5)
@@ -470,7 +481,7 @@ def test_program_cached_and_updated_in_place(formulation):
 
 def test_nan_inputs_fail_without_exception():
     case = biped_case()
-    qp = GainQp(case.plant, HardCfg(), case.selected)
+    qp = make_gain_qp(case.plant, HardCfg(), case.selected)
     bad = case.q_ref.copy()
     bad[2] = np.nan
     sol = qp.solve(case.ctx, case.points, bad, case.v_ref, case.q_posture)
@@ -506,7 +517,7 @@ def test_infeasible_contact_velocity_fails_without_exception(solver):
     v[3:6] = [0.5, 0.0, -2.0]  # whole robot, feet included, moving at 2 m/s
     plant.SetVelocities(case.ctx, v)
     cfg = HardCfg(solver=solver, contact_velocity_bound=0.0, qdd_bound=1.0)
-    qp = GainQp(plant, cfg, case.selected)
+    qp = make_gain_qp(plant, cfg, case.selected)
     sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
     assert not sol.success
     assert isinstance(sol.status, str) and sol.status and sol.status != "solved"
@@ -520,13 +531,13 @@ def test_torque_limits_that_cannot_hold_gravity_fail(formulation):
     q_ref, _ = static_stance_inputs(case, 300.0)
     qa, _ = actuated_qv(plant, case.ctx)
     cfg = HardCfg(formulation=formulation, qdd_bound=0.5)
-    qp = GainQp(plant, cfg, case.selected)
+    qp = make_gain_qp(plant, cfg, case.selected)
     sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa)
     assert not sol.success
     assert sol.status in ("infeasible", "dual_infeasible", "inaccurate") or \
         sol.status.startswith("solver_specific_error"), sol.status
     # with the generous default qdd box the same robot may collapse: feasible
-    sol = GainQp(plant, HardCfg(formulation=formulation), case.selected).solve(
+    sol = make_gain_qp(plant, HardCfg(formulation=formulation), case.selected).solve(
         case.ctx, case.points, q_ref, np.zeros_like(qa), qa)
     assert sol.success
     assert np.all(np.abs(sol.tau[:6]) <= 1.0 + 1e-6)
@@ -535,8 +546,8 @@ def test_torque_limits_that_cannot_hold_gravity_fail(formulation):
 def test_gain_rate_term_pulls_towards_previous_gains():
     a = biped_case(seed=6)
     b = biped_case(a.plant, seed=7)
-    free = GainQp(a.plant, HardCfg(), a.selected)
-    sticky = GainQp(a.plant, HardCfg(gain_rate_weight=10.0), a.selected)
+    free = make_gain_qp(a.plant, HardCfg(), a.selected)
+    sticky = make_gain_qp(a.plant, HardCfg(gain_rate_weight=10.0), a.selected)
     sa = sticky.solve(a.ctx, a.points, a.q_ref, a.v_ref, a.q_posture)
     sb = sticky.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
     fb = free.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
@@ -550,14 +561,14 @@ def test_gain_rate_term_pulls_towards_previous_gains():
 def test_constructor_validation():
     plant = make_test_plant()
     with pytest.raises(ValueError, match="no joint"):
-        GainQp(plant, HardCfg(), ["nope"])
+        make_gain_qp(plant, HardCfg(), ["nope"])
     with pytest.raises(ValueError, match="duplicate"):
-        GainQp(plant, HardCfg(), ["r_knee", "r_knee"])
+        make_gain_qp(plant, HardCfg(), ["r_knee", "r_knee"])
     with pytest.raises(ValueError):
-        GainQp(plant, HardCfg(solver="nosuchsolver"), ["r_knee"])
+        make_gain_qp(plant, HardCfg(solver="nosuchsolver"), ["r_knee"])
     with pytest.raises(ValueError):
-        GainQp(plant, HardCfg(contact_velocity_mode="x"), ["r_knee"])
-    qp = GainQp(plant, HardCfg(solver="gurobi"), ["r_knee"])  # unlicensed here
+        make_gain_qp(plant, HardCfg(contact_velocity_mode="x"), ["r_knee"])
+    qp = make_gain_qp(plant, HardCfg(solver="gurobi"), ["r_knee"])  # unlicensed here
     if "gurobi" not in available_solvers():
         case = biped_case(plant)
         sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
@@ -594,7 +605,7 @@ def test_friction_cone_generators():
 def test_hrp4_post_impact_state():
     plant = hrp4_plant()
     case = hrp4_case(plant)
-    qp = GainQp(plant, HardCfg(), case.selected)
+    qp = make_gain_qp(plant, HardCfg(), case.selected)
     assert plant.num_velocities() == 36 and plant.num_actuators() == 30
     sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
     check_solution(case, qp, sol)
@@ -609,7 +620,7 @@ def test_hrp4_static_stance_forces_sum_to_weight():
     case.q_ref = q_ref
     qa, _ = actuated_qv(plant, case.ctx)
     com = plant.CalcCenterOfMassPositionInWorld(case.ctx)
-    qp = GainQp(plant, HardCfg(gain_weight=1e-9, lambda_weight=1e-9), case.selected)
+    qp = make_gain_qp(plant, HardCfg(gain_weight=1e-9, lambda_weight=1e-9), case.selected)
     sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa, com_target=com)
     check_solution(case, qp, sol)
     mg = plant.CalcTotalMass(case.ctx) * 9.81
@@ -626,42 +637,41 @@ def test_contact_velocity_slack_keeps_infeasible_tick_feasible():
     v = np.zeros(plant.num_velocities())
     v[3:6] = [0.5, 0.0, -8.0]  # stopping within Delta T needs 1600 m/s^2 > the qdd box
     plant.SetVelocities(case.ctx, v)
-    hard = GainQp(plant, HardCfg(contact_velocity_bound=0.0), case.selected)
+    hard = make_gain_qp(plant, HardCfg(contact_velocity_bound=0.0), case.selected)
     assert not hard.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture).success
-    soft = GainQp(plant, GainQpConfig(contact_velocity_bound=0.0), case.selected)
+    soft = make_gain_qp(plant, GainQpConfig(contact_velocity_bound=0.0), case.selected)
     sol = soft.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
     assert sol.success, sol.status
     assert np.all(sol.K_S >= -1e-9) and np.all(sol.B_S >= -1e-9)
     assert np.all(np.abs(sol.qdd) <= soft.config.qdd_bound + 1e-6)
     # feasible case: same optimum
     ok = biped_case(plant)
-    a = GainQp(plant, HardCfg(), ok.selected).solve(ok.ctx, ok.points, ok.q_ref, ok.v_ref,
+    a = make_gain_qp(plant, HardCfg(), ok.selected).solve(ok.ctx, ok.points, ok.q_ref, ok.v_ref,
                                                     ok.q_posture)
-    b = GainQp(plant, GainQpConfig(), ok.selected).solve(ok.ctx, ok.points, ok.q_ref,
+    b = make_gain_qp(plant, GainQpConfig(), ok.selected).solve(ok.ctx, ok.points, ok.q_ref,
                                                          ok.v_ref, ok.q_posture)
     assert a.success and b.success
     assert b.cost == pytest.approx(a.cost, rel=1e-3, abs=1e-6)
 
 
-@pytest.mark.parametrize("formulation", ["full", "reduced"])
-def test_com_task_newton_form_equals_jacobian_form(formulation):
-    """The CoM task written with the contact forces (F lambda / m + g) has the optimum of
-    the one written with the CoM Jacobian: the floating-base rows make them equal."""
+def test_com_task_acts_the_same_in_both_formulations():
+    """The CoM task (tasks.ComTask in the QP's cost) accelerates the CoM towards its target,
+    with the same optimum in the full and the reduced formulation; the floating-base rows
+    make the CoM acceleration equal to the contact forces / m + g."""
     plant = make_test_plant()
     case = biped_case(plant)
     com = plant.CalcCenterOfMassPositionInWorld(case.ctx)
     target = com + np.array([0.05, -0.02, -0.03])
     sols = []
-    for form in ("newton", "jacobian"):
-        cfg = HardCfg(formulation=formulation, com_task_form=form, com_weight=10.0)
-        qp = GainQp(plant, cfg, case.selected)
+    for formulation in ("full", "reduced"):
+        cfg = HardCfg(formulation=formulation, com_weight=10.0)
+        qp = make_gain_qp(plant, cfg, case.selected)
         sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture, target)
         assert sol.success, sol.status
         sols.append(sol)
     a, b = sols
     assert a.cost == pytest.approx(b.cost, rel=1e-5, abs=1e-6)
     np.testing.assert_allclose(a.qdd, b.qdd, rtol=1e-4, atol=1e-4)
-    # and the CoM task acts: the CoM accelerates towards the target
     Jcom = plant.CalcJacobianCenterOfMassTranslationalVelocity(
         case.ctx, JacobianWrtVariable.kV, plant.world_frame(), plant.world_frame())
     bias = plant.CalcBiasCenterOfMassTranslationalAcceleration(
@@ -670,3 +680,11 @@ def test_com_task_newton_form_equals_jacobian_form(formulation):
     m = plant.CalcTotalMass(case.ctx)
     np.testing.assert_allclose(a_com, a.contact_forces_W.sum(axis=0) / m + [0, 0, -9.81],
                                atol=1e-5)
+    # without the CoM task the CoM acceleration is further from the task's set-point:
+    # the task is what moved it
+    free = make_gain_qp(plant, HardCfg(), case.selected).solve(
+        case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+    a_free = Jcom @ free.qdd + bias
+    kp = 10.0
+    a_star = kp * (target - com) - 2.0 * np.sqrt(kp) * (Jcom @ case.plant.GetVelocities(case.ctx))
+    assert np.linalg.norm(a_com - a_star) < 0.9 * np.linalg.norm(a_free - a_star)

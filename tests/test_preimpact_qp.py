@@ -46,6 +46,13 @@ FLOOR = Surface.from_point_normal([0, 0, 0], [0, 0, 1])
 LEFT_ARM_UP = dict(L_SHOULDER_P=-0.6)  # hands at different heights (relative distance)
 
 
+DT = 0.005  # the control period of these tests (s)
+
+
+def make_pre_qp(plant, config=None, tasks=None, **kw) -> PreImpactQp:
+    return PreImpactQp(plant, config, tasks, control_period=kw.pop("control_period", DT), **kw)
+
+
 def contact_points(spec=TOES):
     return [ContactPoint(f, [x, y, 0.0], [0.0, 0.0, 1.0]) for f, (x, y) in spec]
 
@@ -172,7 +179,7 @@ def eom_residual(plant, ctx, sol, points):
 @pytest.mark.parametrize("solver", solvers_for_accuracy())
 def test_equation_of_motion_and_limits(plant, falling, formulation, solver):
     pts = contact_points()
-    qp = PreImpactQp(plant, PreImpactQpConfig(formulation=formulation, solver=solver),
+    qp = make_pre_qp(plant, PreImpactQpConfig(formulation=formulation, solver=solver),
                      fall_tasks(plant, falling))
     sol = qp.solve(falling, pts)
     assert isinstance(sol, PreImpactSolution)
@@ -200,9 +207,9 @@ def test_equation_of_motion_and_limits(plant, falling, formulation, solver):
 def test_formulations_agree(plant, falling):
     pts = contact_points()
     tasks = fall_tasks(plant, falling)
-    a = PreImpactQp(plant, PreImpactQpConfig(formulation="eliminated"), tasks).solve(
+    a = make_pre_qp(plant, PreImpactQpConfig(formulation="eliminated"), tasks).solve(
         falling, pts)
-    b = PreImpactQp(plant, PreImpactQpConfig(formulation="tau"), tasks).solve(falling, pts)
+    b = make_pre_qp(plant, PreImpactQpConfig(formulation="tau"), tasks).solve(falling, pts)
     assert a.success and b.success
     assert a.cost == pytest.approx(b.cost, rel=1e-6)
     np.testing.assert_allclose(a.qdd, b.qdd, rtol=1e-4, atol=1e-4)
@@ -227,7 +234,7 @@ def test_joint_limits_respected(plant, mode):
     q_post[names.index("R_ELBOW_P")] = 0.8
     q_post[names.index("L_SHOULDER_R")] = -1.0
     cfg = PreImpactQpConfig(joint_limit_mode=mode)
-    qp = PreImpactQp(plant, cfg, [PostureTask(q_post, weight=100.0, kp=400.0)])
+    qp = make_pre_qp(plant, cfg, [PostureTask(q_post, weight=100.0, kp=400.0)])
     sol = qp.solve(ctx, contact_points())
     assert sol.success, sol.status
     lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
@@ -242,21 +249,21 @@ def test_joint_limits_respected(plant, mode):
             q_h = q[iq] + v[iv] * h + 0.5 * qdd * h * h
             assert lo[iq] - tol <= q_h <= hi[iq] + tol, name
         else:
-            dT, di, ds, xi = (cfg.control_period, cfg.joint_damper_interaction_distance,
+            dT, di, ds, xi = (DT, cfg.joint_damper_interaction_distance,
                               cfg.joint_damper_safety_distance, cfg.joint_damper_gain)
             v1 = v[iv] + dT * qdd
             if q[iq] - lo[iq] < di:
                 assert v1 >= -xi * (q[iq] - lo[iq] - ds) / (di - ds) - tol, name
             if hi[iq] - q[iq] < di:
                 assert v1 <= xi * (hi[iq] - q[iq] - ds) / (di - ds) + tol, name
-        hv = cfg.control_period
+        hv = DT
         assert abs(v[iv] + hv * qdd) <= vmax[iv] + tol, name
     # the limits actually bind: the elbow is stopped at its bound
     ie = plant.GetJointByName("R_ELBOW_P").velocity_start()
     assert sol.qdd[ie] == pytest.approx(sol.qdd_upper[ie], abs=1e-5)
     assert sol.qdd_upper[ie] < 0  # it must brake
     # without joint limits the posture task would take it further
-    free = PreImpactQp(plant, dataclasses.replace(cfg, joint_limits=False),
+    free = make_pre_qp(plant, dataclasses.replace(cfg, joint_limits=False),
                        qp.tasks).solve(ctx, contact_points())
     assert free.success and free.qdd[ie] > sol.qdd[ie] + 1.0
 
@@ -268,7 +275,7 @@ def test_tasks_reduce_their_error(plant, falling):
     for task in fall_tasks(plant, falling):
         if isinstance(task, PostureTask):
             continue
-        qp = PreImpactQp(plant, PreImpactQpConfig(), [task])
+        qp = make_pre_qp(plant, PreImpactQpConfig(), [task])
         sol = qp.solve(falling, pts)
         assert sol.success, (task.name, sol.status)
         term = sol.task_terms[task.name]
@@ -286,7 +293,7 @@ def test_closed_loop_reduces_errors_without_rebuild(plant):
     ctx = plant.CreateDefaultContext()
     tipping_state(plant, ctx, joints=LEFT_ARM_UP)
     tasks = fall_tasks(plant, ctx)
-    qp = PreImpactQp(plant, PreImpactQpConfig(), tasks)
+    qp = make_pre_qp(plant, PreImpactQpConfig(), tasks)
     pts = contact_points()
     e0 = {t.name: np.linalg.norm(t.evaluate(plant, ctx).g) for t in tasks}
     dt = 0.005
@@ -318,7 +325,7 @@ def test_closed_loop_reduces_errors_without_rebuild(plant):
 
 
 def test_program_cache(plant, falling):
-    qp = PreImpactQp(plant, PreImpactQpConfig(), fall_tasks(plant, falling))
+    qp = make_pre_qp(plant, PreImpactQpConfig(), fall_tasks(plant, falling))
     s1 = qp.solve(falling, contact_points())
     s2 = qp.solve(falling, contact_points())
     assert s1.program_built and not s2.program_built and s1.program_id == s2.program_id
@@ -343,7 +350,7 @@ def test_program_cache(plant, falling):
 
 def test_bad_inputs_never_raise(plant, falling):
     tasks = fall_tasks(plant, falling)
-    qp = PreImpactQp(plant, PreImpactQpConfig(), tasks)
+    qp = make_pre_qp(plant, PreImpactQpConfig(), tasks)
     ctx = plant.CreateDefaultContext()
     ctx.SetTimeStateAndParametersFrom(falling)
     x = plant.GetPositionsAndVelocities(ctx)
@@ -375,7 +382,7 @@ def test_bad_inputs_never_raise(plant, falling):
 def test_infeasible_gives_failure(plant, falling):
     # airborne with a tiny acceleration box: gravity cannot be followed
     for solver in {"auto", "clarabel"} & (set(available_solvers()) | {"auto"}):
-        qp = PreImpactQp(plant, PreImpactQpConfig(qdd_bound=1.0, solver=solver))
+        qp = make_pre_qp(plant, PreImpactQpConfig(qdd_bound=1.0, solver=solver))
         sol = qp.solve(falling, [])
         assert not sol.success and sol.qdd is None and sol.tau is None
         assert sol.status in ("infeasible", "inaccurate") or "error" in sol.status
@@ -389,11 +396,11 @@ def test_relaxed_limits_fallback(plant):
     tipping_state(plant, ctx, joints=dict(R_ELBOW_P=0.0),
                   joint_velocities=dict(R_ELBOW_P=2.0))
     pts = contact_points()
-    hard = PreImpactQp(plant, PreImpactQpConfig(torque_limit_scale=0.02,
+    hard = make_pre_qp(plant, PreImpactQpConfig(torque_limit_scale=0.02,
                                                 relax_limits_on_failure=False))
     sol = hard.solve(ctx, pts)
     assert not sol.success and sol.status == "infeasible"
-    soft = PreImpactQp(plant, PreImpactQpConfig(torque_limit_scale=0.02))
+    soft = make_pre_qp(plant, PreImpactQpConfig(torque_limit_scale=0.02))
     sol = soft.solve(ctx, pts)
     assert sol.success and sol.limits_relaxed and sol.status.endswith("_limits_relaxed")
     assert np.all(np.abs(sol.tau) <= 0.02 * plant.GetEffortUpperLimits() * (1 + 1e-6))
@@ -406,7 +413,7 @@ def test_relaxed_limits_fallback(plant):
 def test_velocity_contact_mode(plant, falling):
     cfg = PreImpactQpConfig(contact_mode="velocity", contact_velocity_bound=0.01)
     pts = contact_points()
-    sol = PreImpactQp(plant, cfg, fall_tasks(plant, falling)).solve(falling, pts)
+    sol = make_pre_qp(plant, cfg, fall_tasks(plant, falling)).solve(falling, pts)
     assert sol.success, sol.status
     assert eom_residual(plant, falling, sol, pts) < 1e-6
     W = plant.world_frame()
@@ -417,7 +424,7 @@ def test_velocity_contact_mode(plant, falling):
         J = plant.CalcJacobianTranslationalVelocity(falling, kV, frame, p, W, W)
         a = J @ sol.qdd + plant.CalcBiasTranslationalAcceleration(
             falling, kV, frame, p, W, W).ravel()
-        v1 = J @ v + cfg.control_period * a
+        v1 = J @ v + DT * a
         assert np.linalg.norm(v1) < 2 * cfg.contact_velocity_bound
 
 
@@ -425,7 +432,7 @@ def test_eight_contact_points_standing(plant):
     ctx = plant.CreateDefaultContext()
     standing_state(plant, ctx)
     pts = contact_points(TOES + HEELS)
-    qp = PreImpactQp(plant, PreImpactQpConfig(), fall_tasks(plant, ctx))
+    qp = make_pre_qp(plant, PreImpactQpConfig(), fall_tasks(plant, ctx))
     sol = qp.solve(ctx, pts)
     assert sol.success, sol.status
     assert eom_residual(plant, ctx, sol, pts) < 1e-6
@@ -451,10 +458,12 @@ def test_config_yaml_roundtrip():
 
 def test_bad_config_raises(plant):
     for kw in (dict(formulation="x"), dict(contact_mode="x"), dict(joint_limit_mode="x"),
-               dict(num_generators=2), dict(control_period=0.0), dict(solver="nope"),
+               dict(num_generators=2), dict(solver="nope"),
                dict(joint_damper_safety_distance=1.0)):
         with pytest.raises(ValueError):
-            PreImpactQp(plant, PreImpactQpConfig(**kw))
+            make_pre_qp(plant, PreImpactQpConfig(**kw))
+    with pytest.raises(ValueError, match="control_period"):
+        make_pre_qp(plant, control_period=0.0)
 
 
 # --------------------------------------------------------------------------------------
@@ -483,7 +492,7 @@ def test_self_collision_distance_jacobian_fd(scene):
     pairs = geometry_pairs_by_name(sg.model_inspector(), [("r_wrist_hand", "torso_torso"),
                                                           ("hrp4::r_wrist_hand",
                                                            "body_pelvis")])
-    qp = PreImpactQp(plant)
+    qp = make_pre_qp(plant)
     q = plant.GetDefaultPositions().copy()
     set_joints(plant, q, ARM)
     plant.SetPositions(ctx, q)
@@ -515,7 +524,7 @@ def test_self_collision_damper(scene):
     ctx = plant.GetMyMutableContextFromRoot(dctx)
     tipping_state(plant, ctx, joints=ARM)
     pairs = geometry_pairs_by_name(sg.model_inspector(), [("r_wrist_hand", "torso_torso")])
-    qp = PreImpactQp(plant, PreImpactQpConfig(self_collision_damping=0.1))
+    qp = make_pre_qp(plant, PreImpactQpConfig(self_collision_damping=0.1))
     qo = plant.get_geometry_query_input_port().Eval(ctx)
     d0, J0, _ = qp.signed_distance_terms(ctx, qo, pairs)
     # arm joint velocity and posture target along the direction that closes the gap
@@ -533,7 +542,7 @@ def test_self_collision_damper(scene):
     d, J, b = qp.signed_distance_terms(ctx, qo, pairs)
     cfg = qp.config
     di, ds, xi, dT = (cfg.self_collision_interaction_distance,
-                      cfg.self_collision_safety_distance, 0.1, cfg.control_period)
+                      cfg.self_collision_safety_distance, 0.1, DT)
     bound = -xi * (d[0] - ds) / (di - ds)
     ddot = float(J[0] @ v)
 
@@ -550,7 +559,7 @@ def test_self_collision_damper(scene):
     assert next_ddot(without) < bound - 1e-3  # the damper was needed
     assert qp.num_builds == 2  # pairs change the structure
     # automatic damping: feasible at entry, too
-    auto = PreImpactQp(plant, PreImpactQpConfig()).solve(
+    auto = make_pre_qp(plant, PreImpactQpConfig()).solve(
         ctx, contact_points(), tasks, self_collision_pairs=pairs, query_object=qo)
     assert auto.success, auto.status
 
@@ -563,7 +572,7 @@ def test_torque_limits_bind(plant, falling):
     effort = plant.GetEffortUpperLimits()
     for formulation in ("eliminated", "tau"):
         cfg = PreImpactQpConfig(formulation=formulation, torque_limit_scale=0.15)
-        sol = PreImpactQp(plant, cfg, tasks).solve(falling, pts)
+        sol = make_pre_qp(plant, cfg, tasks).solve(falling, pts)
         assert sol.success, sol.status
         ratio = np.abs(sol.tau) / (0.15 * effort)
         assert ratio.max() <= 1 + 1e-6
@@ -572,9 +581,9 @@ def test_torque_limits_bind(plant, falling):
 
 
 def test_auto_formulation(plant):
-    qp = PreImpactQp(plant)
+    qp = make_pre_qp(plant)
     assert qp.formulation == ("eliminated" if qp.solver_name == "daqp" else "tau")
     if "clarabel" in available_solvers():
-        assert PreImpactQp(plant, PreImpactQpConfig(solver="clarabel")).formulation == "tau"
-    assert PreImpactQp(plant, PreImpactQpConfig(formulation="eliminated")).formulation \
+        assert make_pre_qp(plant, PreImpactQpConfig(solver="clarabel")).formulation == "tau"
+    assert make_pre_qp(plant, PreImpactQpConfig(formulation="eliminated")).formulation \
         == "eliminated"

@@ -145,7 +145,7 @@ def _time_step(raw, value, ctx):
 
 
 def _solver(raw, value, ctx):
-    _sub(raw, "controller", "adaptive")["solver"] = str(value)
+    _sub(raw, "controller", "adaptive", "qp")["solver"] = str(value)
     _sub(raw, "controller", "reshaping", "qp")["solver"] = str(value)
 
 

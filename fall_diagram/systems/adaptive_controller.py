@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses as dc
 
 import numpy as np
 from pydrake.multibody.tree import JointActuatorIndex
@@ -75,17 +74,16 @@ class AdaptiveGainController(GainController):
         step = scenario.plant.time_step if controller_config.impact_triggered_tick else None
         super().__init__(robot, q_init, kp_stiff, kd_stiff, controller_config.control_period,
                          step, reshaper)
-        self._qp_config = dc.replace(
-            controller_config.adaptive, control_period=controller_config.control_period
-        )
+        self._qp_config = controller_config.adaptive.qp
+        self._control_period = controller_config.control_period
         self._threshold = controller_config.impact_force_threshold
         plant = robot.plant
         drive_inertia = np.array([
             plant.get_joint_actuator(JointActuatorIndex(int(a))).default_reflected_inertia()
             for a in robot.actuator_index
         ])
-        self.k_max = controller_config.adaptive_k_max_stiff_ratio * self.kp_stiff
-        self.b_max = (controller_config.adaptive_b_max_stability_ratio * 2.0 * drive_inertia
+        self.k_max = controller_config.adaptive.k_max_stiff_ratio * self.kp_stiff
+        self.b_max = (controller_config.adaptive.b_max_stability_ratio * 2.0 * drive_inertia
                       / scenario.plant.time_step)
         self._status_index = self.DeclareDiscreteState(
             np.array([0, -1, 0, 0, 0, 0, 0, 0, 0, -1, 0, 0], dtype=float)
@@ -98,7 +96,7 @@ class AdaptiveGainController(GainController):
         self._contact_points = [body_contact_points(robot, k)
                                 for k in range(len(robot.impact_bodies))]
         self._inject_failure_after: float | None = None
-        self._com_task = controller_config.adaptive_com_task
+        self._com_task = controller_config.adaptive.com_task
 
     # --- helpers -----------------------------------------------------------------------
     def _qp_for(self, selected: tuple[int, ...]) -> GainQp:
@@ -106,7 +104,8 @@ class AdaptiveGainController(GainController):
         if qp is None:
             joints = [self.robot.model_name(self.robot.motors[i]) for i in selected]
             sel = np.array(selected, dtype=int)
-            qp = GainQp(self.robot.plant, self._qp_config, selected_joints=joints,
+            qp = GainQp(self.robot.plant, self._qp_config,
+                        control_period=self._control_period, selected_joints=joints,
                         k_max_S=self.k_max[sel], b_max_S=self.b_max[sel])
             self._qps[selected] = qp
         return qp

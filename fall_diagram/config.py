@@ -1,0 +1,455 @@
+"""Every configuration schema of fall_diagram, and every default, in one place.
+
+Config flows one way: YAML -> these dataclasses (``scenario.load_scenario``) -> the
+builder (``diagram.MakeFallDiagram``) -> the systems and QPs, which take explicit values.
+This module imports no other part of the package. One ``#`` comment per field says what it
+is; docs/scenarios.md lists them all.
+"""
+
+# No `from __future__ import annotations`: Drake's YAML loader reads the field types.
+import dataclasses as dc
+from typing import Optional, Union
+
+from pydrake.multibody.plant import MultibodyPlantConfig
+
+METHODS = ("stiff", "oneshot", "zero", "adaptive")
+
+
+# --------------------------------------------------------------------------------------
+# The QPs (docs/gain_qp.md, docs/tasks.md)
+# --------------------------------------------------------------------------------------
+
+
+@dc.dataclass
+class QpSolverConfig:
+    """Solver fields common to GainQpConfig and PreImpactQpConfig (flat in their YAML)."""
+
+    # Add joint damping (d * v) from the model to C.
+    include_joint_damping: bool = True
+    # Warm-start the solver with the previous solution of the same program.
+    warm_start: bool = True
+    # Solver: "auto" (DAQP where available, drake >= 1.52, else Clarabel), "clarabel",
+    # "osqp", "daqp", "scs", "gurobi", "mosek", or the (slow) NLP solvers "snopt",
+    # "ipopt", "nlopt"; whichever is available and enabled (available_solvers()).
+    # (Drake's Clp returned wrong optima on these QPs: not offered.)
+    solver: str = "auto"
+    # Solver option overrides {name: value}, passed to SolverOptions for the chosen solver
+    # (write floats with a decimal point: ints and floats are different option types).
+    solver_options: dict[str, Union[int, float, str]] = dc.field(
+        default_factory=dict
+    )
+    # Use the built-in per-solver defaults (TUNED_DEFAULTS) before the overrides above.
+    use_tuned_solver_defaults: bool = True
+    # A "solved" answer whose worst constraint violation, relative to 1 + |value|, exceeds
+    # this is reported as success=False, status "inaccurate"; None = no check.
+    violation_tolerance: Optional[float] = 1e-4
+    # Number of programs (contact configurations / structures) kept in the cache (LRU).
+    max_cached_programs: int = 16
+
+
+@dc.dataclass
+class GainQpConfig(QpSolverConfig):
+    """Every weight, bound and solver option of the gain QP (SI units)."""
+
+    # Number of generators of the linearized friction cone per contact point (Ng).
+    num_generators: int = 4
+    # Coulomb friction coefficient mu of the linearized cone.
+    friction_coefficient: float = 0.7
+    # Weight of the posture set-point task on the actuated joints (eq. 1, 14).
+    posture_weight: float = 1.0
+    # Stiffness kp of the posture task (1/s^2); high: joint limits are kept by this task.
+    posture_kp: float = 100.0
+    # Damping kv of the posture task (1/s); None means 2 sqrt(posture_kp).
+    posture_kv: Optional[float] = None
+    # Weight of the CoM set-point task (active only when solve() gets a com_target).
+    com_weight: float = 1.0
+    # Stiffness of the CoM task (1/s^2).
+    com_kp: float = 10.0
+    # Damping of the CoM task (1/s); None means 2 sqrt(com_kp).
+    com_kv: Optional[float] = None
+    # w_lambda: regularisation of the friction-cone coefficients (1/N^2).
+    lambda_weight: float = 1e-6
+    # w_G: regularisation of the gains, w_G (||K||^2 + ||B||^2) (SI gains).
+    gain_weight: float = 1e-6
+    # w_r: weight of ||K - K_prev||^2 + ||B - B_prev||^2 (previous successful tick); 0 = off.
+    gain_rate_weight: float = 0.0
+    # vbar of eq. (11): bound on the contact-point velocity after one control period (m/s);
+    # keep it below g * controller.control_period (0.049 m/s at 5 ms) or the QP may let the
+    # robot fall through
+    # the floor for a tick (and then choose too-low gains).
+    contact_velocity_bound: float = 0.01
+    # Rows of eq. (11): "body" = the 6D spatial velocity (world) of each contact body at the
+    # centroid of its contact points (the paper's S_M J, non-redundant); "3d" = the world
+    # velocity of every contact point (12 rows, rank 6, for 4 points on one foot);
+    # "normal" = only the normal component of every contact point.
+    contact_velocity_mode: str = "body"
+    # One-sided eq. (11) for compliant contacts: only the velocity *into* the surface must
+    # fall to vbar within Delta T; along the surface and away from it, the next velocity may
+    # stay at its current value when that exceeds vbar (a pad that rebounds, a sole that
+    # rolls). False: the paper's two-sided bound, infeasible when a pad rebounds faster
+    # than the torque limits can pull it back.
+    contact_velocity_one_sided: bool = True
+    # Weight of a slack on every row of eq. (11) (per (m/s^2)^2 or (rad/s^2)^2); None = hard
+    # rows, the paper's form. A hard (11) is infeasible at ticks where the contact cannot
+    # be stopped within Delta T by torques of the right sign (K, B >= 0); the slack keeps
+    # the QP feasible and makes it approach the bound as closely as it can instead.
+    contact_velocity_slack_weight: Optional[float] = 1.0e4
+    # Angular counterpart of contact_velocity_bound in "body" mode (rad/s).
+    contact_angular_velocity_bound: float = 0.1
+    # Box on every generalized acceleration, eq. (13) (rad/s^2 or m/s^2); None = no box.
+    qdd_bound: Optional[float] = 1000.0
+    # Upper bound on every K (Nm/rad); None = unbounded (the authors' later code: 2000).
+    k_max: Optional[float] = None
+    # Upper bound on every B (Nm s/rad); None = unbounded (the authors' later code: 2000).
+    b_max: Optional[float] = None
+    # Over-damping ratio c: B >= c K (s); None = off (the authors' later code: 0.1).
+    overdamping_ratio: Optional[float] = None
+    # Decision-variable scaling: k = K / k_scale (Nm/rad per unit).
+    k_scale: float = 100.0
+    # Decision-variable scaling: b = B / b_scale (Nm s/rad per unit).
+    b_scale: float = 10.0
+    # Tiny Tikhonov term on every scaled decision variable (keeps the Hessian definite).
+    regularization: float = 1e-8
+    # "full" (the paper's X = (qdd, lambda, K, B), default) or "reduced" (qdd eliminated).
+    formulation: str = "full"
+
+
+@dc.dataclass
+class PreImpactQpConfig(QpSolverConfig):
+    """Every weight, bound and option of the pre-impact QP (SI units)."""
+
+    # "eliminated" (x = (qdd, lambda), tau substituted), "tau" (x = (qdd, tau, lambda)) or
+    # "auto": "eliminated" with DAQP, "tau" with any other solver (the faster of the two
+    # for each, docs/tasks.md).
+    formulation: str = "auto"
+    # Number of generators of the linearized friction cone per contact point (Ng).
+    num_generators: int = 4
+    # Coulomb friction coefficient mu of the linearized cone.
+    friction_coefficient: float = 0.7
+    # Contact rows: "acceleration" = the contact points do not accelerate,
+    # P (J_c qdd + Jdot_c v) = -contact_velocity_gain P J_c v (equality); "velocity" = the
+    # gain QP's eq. (11): |P (J_c v + dT (J_c qdd + Jdot_c v))| <= contact_velocity_bound.
+    # P: an orthonormal basis of the rigid-motion subspace of each body's points (6 rows
+    # for >= 3 non-collinear points, 5 for a line (an edge: free to roll about it), 3 for
+    # a single point), so redundant points never make redundant rows.
+    contact_mode: str = "acceleration"
+    # k_c (1/s) of the acceleration mode: damps a residual contact-point velocity.
+    contact_velocity_gain: float = 0.0
+    # vbar of the velocity mode (m/s).
+    contact_velocity_bound: float = 0.01
+    # w_tau: regularisation of the actuator torques (1/(N m)^2).
+    torque_weight: float = 1e-5
+    # w_lambda: regularisation of the friction-cone coefficients (1/N^2).
+    lambda_weight: float = 1e-6
+    # w_qdd: regularisation of the generalized accelerations (keeps the Hessian definite).
+    qdd_weight: float = 1e-6
+    # Box on every generalized acceleration (rad/s^2 or m/s^2); None = no box.
+    qdd_bound: Optional[float] = 1000.0
+    # The torque box is torque_limit_scale * the actuators' effort limits.
+    torque_limit_scale: float = 1.0
+    # Joint position limits as acceleration bounds (every single-dof joint with limits).
+    joint_limits: bool = True
+    # "horizon": q_min + m <= q + v h + qdd h^2 / 2 <= q_max - m (h = joint_limit_horizon,
+    # m = joint_limit_margin); "damper": the velocity damper of the next velocity,
+    # v + qdd dT >= -xi (d - d_s) / (d_i - d_s) when d = q - q_min < d_i (and mirrored).
+    joint_limit_mode: str = "horizon"
+    # h of the horizon mode (s).
+    joint_limit_horizon: float = 0.1
+    # Margin m inside the joint limits (rad), both modes (added to d_s in damper mode).
+    joint_limit_margin: float = 0.0
+    # d_i of the damper mode (rad): the damper acts closer than this to a limit.
+    joint_damper_interaction_distance: float = 0.1
+    # d_s of the damper mode (rad): the damper stops the joint at this distance.
+    joint_damper_safety_distance: float = 0.01
+    # xi of the damper mode (rad/s): allowed approach speed at d = d_i.
+    joint_damper_gain: float = 0.5
+    # Joint velocity limits as acceleration bounds: |v + qdd h_v| <= scale * v_max.
+    velocity_limits: bool = True
+    # h_v (s); None = the control period.
+    velocity_limit_horizon: Optional[float] = None
+    # scale applied to the model's velocity limits.
+    velocity_limit_scale: float = 1.0
+    # Self-collision dampers (pairs given to solve()): d_i (m), active below it.
+    self_collision_interaction_distance: float = 0.05
+    # d_s (m): the damper stops the approach at this distance.
+    self_collision_safety_distance: float = 0.01
+    # xi (m/s): ddot + dT d_ddot >= -xi (d - d_s) / (d_i - d_s); None = automatic: set
+    # on entry into the interaction zone to the approach speed (d_i - d_s)/(d - d_s) + the
+    # offset below, so that the damper is feasible when it switches on (Tasks' CollisionConstr).
+    self_collision_damping: Optional[float] = None
+    # xi offset of the automatic damping (m/s).
+    self_collision_damping_offset: float = 0.1
+    # When the QP fails (infeasible, inaccurate), solve it once more without the joint
+    # position / velocity limit bounds and the self-collision dampers (the acceleration
+    # box, torque limits, dynamics and contacts kept); such a solution has
+    # limits_relaxed = True and status "<status>_limits_relaxed". False: the paper's hard
+    # constraints, the tick fails.
+    relax_limits_on_failure: bool = True
+
+
+# --------------------------------------------------------------------------------------
+# The pre-impact stage and the scenario
+# --------------------------------------------------------------------------------------
+
+
+@dc.dataclass
+class ReshapingConfig:
+    # Run the pre-impact stage after a detected fall (all methods: it precedes the gains).
+    enabled: bool = True
+    # Fall type: None = the nearer of front and back (paper IV-C.1, Fig. 3); True = front;
+    # False = back.
+    front: Optional[bool] = None
+    # Vector orientation task (eqs. 3-5): torso lateral axis _|_ fall direction.
+    orientation_weight: float = 100.0
+    orientation_kp: float = 100.0
+    # Hands' positions in their surfaces' frames, x and y (IV-C.3), towards the BIPs.
+    hand_position_weight: float = 30.0
+    hand_position_kp: float = 100.0
+    # Relative distance of the two hands to their surfaces (eqs. 6-9): equal, so that they
+    # touch together.
+    relative_distance_weight: float = 5.0
+    relative_distance_kp: float = 40.0
+    # A hand heading for a raised surface (table, box, step) first keeps this height (m)
+    # above the surface's plane until it is over the surface, so that it lands on the top
+    # rather than against the near edge (beyond the paper).
+    raised_surface_clearance: float = 0.12
+    clearance_weight: float = 300.0
+    clearance_kp: float = 400.0
+    # Posture task: bend the knees (lower the CoM, avoid the singular straight-leg falls of
+    # the paper's ref. [1]); other joints towards their initial posture.
+    posture_weight: float = 1.0
+    posture_kp: float = 20.0
+    # Knee flexion target (rad) during the fall; hips and ankles take half of it each.
+    knee_bend: float = 0.9
+    # Self-collision avoidance: velocity dampers on the signed distances of these robot
+    # collision-geometry pairs (names as in the model, "<link>_<tag>"), from SceneGraph.
+    self_collision_pairs: list[list[str]] = dc.field(default_factory=lambda: [
+        ["r_wrist_hand", "torso_torso"], ["l_wrist_hand", "torso_torso"],
+        ["r_wrist_hand", "body_pelvis"], ["l_wrist_hand", "body_pelvis"],
+        ["r_wrist_hand", "l_wrist_hand"],
+        ["R_ELBOW_P_LINK_elbow", "torso_torso"], ["L_ELBOW_P_LINK_elbow", "torso_torso"],
+        ["R_KNEE_P_LINK_knee", "L_KNEE_P_LINK_knee"],
+    ])
+    # The pre-impact whole-body QP (docs/tasks.md); it runs at controller.control_period.
+    qp: PreImpactQpConfig = dc.field(default_factory=PreImpactQpConfig)
+
+
+def _default_plant_config() -> MultibodyPlantConfig:
+    # Discrete plant at 1 ms, point contact, Drake's SAP solver with its "lagged" convex
+    # approximation: Hunt-Crossley dissipation, so an impact force grows from zero instead of
+    # jumping (docs/method.md). The stiff explicit PD is stable at this step thanks to the
+    # drives' reflected inertia.
+    return MultibodyPlantConfig(
+        time_step=0.001,
+        contact_model="point",
+        discrete_contact_approximation="lagged",
+        penetration_allowance=0.001,
+        stiction_tolerance=0.0001,
+    )
+
+
+@dc.dataclass
+class ModelConfig:
+    # Robot description: a package:// URL, or a path relative to the scenario file.
+    file: str = "package://fall_diagram_models/hrp4/hrp4.urdf"
+    # Extra package.xml files (paths relative to the scenario file) for package:// URLs.
+    package_xmls: list[str] = dc.field(default_factory=list)
+    # HRP-4 joint / link name (as in the reference description) -> name in `file`, for a
+    # model whose names differ. Names not listed are used as they are.
+    name_map: dict[str, str] = dc.field(default_factory=dict)
+
+
+@dc.dataclass
+class InitialConfig:
+    # Height (m) of the lowest sole point above the floor at release.
+    drop_height: float = 1.0
+    # Base (waist) orientation at release, roll-pitch-yaw (rad).
+    base_rpy: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Base horizontal position (m).
+    base_xy: list[float] = dc.field(default_factory=lambda: [0.0, 0.0])
+    # Joint positions (rad) by HRP-4 joint name; joints not listed start at 0.
+    joint_positions: dict[str, float] = dc.field(default_factory=dict)
+    # Base linear velocity in world (m/s) at release.
+    base_velocity: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dc.dataclass
+class BoxConfig:
+    # Name (unique): geometry "env/<name>", landing surfaces "<name>/<face>".
+    name: str = "box"
+    # Centre (m) and orientation (roll pitch yaw, rad) in the world.
+    center: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.5])
+    rpy: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Size along the box's x, y, z (m).
+    size: list[float] = dc.field(default_factory=lambda: [1.0, 1.0, 1.0])
+    # Coulomb friction.
+    friction: float = 0.8
+    # Faces offered to the landing-point search as candidate impact surfaces: any of top,
+    # front (+x), back (-x), left (+y), right (-y), bottom.
+    landing_faces: list[str] = dc.field(default_factory=lambda: ["top"])
+    # Display colour (RGBA).
+    color: list[float] = dc.field(default_factory=lambda: [0.55, 0.45, 0.35, 1.0])
+
+
+@dc.dataclass
+class EnvironmentConfig:
+    # Height (m) of the floor plane.
+    floor_height: float = 0.0
+    # Coulomb friction of the floor (static = dynamic).
+    floor_friction: float = 0.8
+    # Point-contact stiffness of the floor (N/m): much stiffer than the robot's pads, whose
+    # compliance (models/hrp4, docs/model.md) then sets the contact's.
+    floor_stiffness: float = 1.0e7
+    # SAP dissipation time scale of the floor (s); added to the pads' own.
+    floor_relaxation_time: float = 0.0
+    # Half-size (m) of the floor rectangle offered to the landing search.
+    floor_half_size: float = 10.0
+    # Tables, walls, boxes, steps: welded boxes, collision geometry and landing surfaces.
+    boxes: list[BoxConfig] = dc.field(default_factory=list)
+
+
+@dc.dataclass
+class PushConfig:
+    # HRP-4 link pushed.
+    body: str = "torso"
+    # Force (N) in the world frame, applied at `point` ...
+    force: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # ... a point of the body, in the body frame (m).
+    point: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # Start time and duration (s).
+    start: float = 0.1
+    duration: float = 0.1
+
+
+@dc.dataclass
+class FallDetectionConfig:
+    # Run the fall detector (IV step 1). Off: never detects (the drop test needs none).
+    enabled: bool = True
+    # A fall when the capture point leaves the support polygon (feet in contact) by more
+    # than this (m) ...
+    capture_point_margin: float = 0.02
+    # ... or the torso tilts more than this from vertical (rad) ...
+    tilt_threshold: float = 0.35
+    # ... or the waist's angular speed exceeds this (rad/s).
+    angular_velocity_threshold: float = 2.0
+    # Minimum horizontal CoM displacement (m) for eq. (2)'s direction; before that, the
+    # direction of the capture point from the support polygon's centre.
+    direction_min_displacement: float = 0.005
+
+
+@dc.dataclass
+class GainTable:
+    # Per-joint overrides (Nm/rad); joints not listed use the HRP-class defaults of
+    # fall_diagram.robot.DEFAULT_GAINS (JVRC-1 figures, see docs/model.md).
+    kp: dict[str, float] = dc.field(default_factory=dict)
+    # Per-joint overrides (Nm s/rad).
+    kd: dict[str, float] = dc.field(default_factory=dict)
+
+
+@dc.dataclass
+class OneshotConfig:
+    # Predefined static low gains switched on at impact (the paper's ref. [1]; its values
+    # are not published), as a fraction of the stiff gains (docs/reproduction.md has the
+    # sweep: at 1 % and above the legs of this model hold the 1 m drop) ...
+    kp_scale: float = 0.002
+    kd_scale: float = 0.02
+    # ... or per-joint absolute values (Nm/rad, Nm s/rad), which take precedence.
+    kp: dict[str, float] = dc.field(default_factory=dict)
+    kd: dict[str, float] = dc.field(default_factory=dict)
+    # "chains": only the motors of the chains whose bodies touched (like the adaptive QP's
+    # selected joints); "all": every motor switches at the first impact.
+    scope: str = "chains"
+
+
+@dc.dataclass
+class ZeroConfig:
+    # Servo-off at impact: "all" motors at the first impact, or only the impacted "chains".
+    scope: str = "all"
+
+
+@dc.dataclass
+class AdaptiveConfig:
+    # Adaptive gains never exceed this fraction of each joint's stiff Kp (the paper relaxes
+    # the default high gains; above them the held gain over-reacts between ticks).
+    k_max_stiff_ratio: float = 1.0
+    # B stays below this fraction of the explicit PD's stability limit at the plant step,
+    # 2 I_drive / time_step (I_drive: the joint's reflected drive inertia).
+    b_max_stability_ratio: float = 0.5
+    # The QP's CoM task (paper eq. 14): CoM over the touching bodies' centre, damped
+    # vertically; off: posture task only.
+    com_task: bool = True
+    # The adaptive-gains QP (paper eqs. 10-15, docs/gain_qp.md); it runs at
+    # controller.control_period.
+    qp: GainQpConfig = dc.field(default_factory=GainQpConfig)
+
+
+@dc.dataclass
+class ControllerConfig:
+    # Gain strategy: stiff | oneshot | zero | adaptive.
+    method: str = "stiff"
+    # Period (s) of the controller (gains and references); the PD runs at the plant step.
+    control_period: float = 0.005
+    # Run an extra controller tick at the first plant step after a new impact (an
+    # impact-detection interrupt), rather than waiting up to a control period.
+    impact_triggered_tick: bool = True
+    # Normal force (N) above which an impact body counts as touching.
+    impact_force_threshold: float = 5.0
+    # Default high gains (all methods before impact; non-selected joints after).
+    stiff: GainTable = dc.field(default_factory=GainTable)
+    oneshot: OneshotConfig = dc.field(default_factory=OneshotConfig)
+    zero: ZeroConfig = dc.field(default_factory=ZeroConfig)
+    # The pre-impact stage (paper IV-C): reshaping tasks in the whole-body QP, for every
+    # method, from the detected fall until each chain's impact.
+    reshaping: ReshapingConfig = dc.field(default_factory=ReshapingConfig)
+    # The adaptive method (paper section V): its gain QP and the bounds of its gains.
+    adaptive: AdaptiveConfig = dc.field(default_factory=AdaptiveConfig)
+
+
+@dc.dataclass
+class RecordingConfig:
+    # Record the run in Meshcat and write recording.html.
+    enabled: bool = True
+    # Frames per second of the recorded animation.
+    frames_per_second: float = 60.0
+
+
+@dc.dataclass
+class StopAtRestConfig:
+    # End the run once the robot has been at rest for `settle_time`, after its last impact
+    # and after the last push has ended; `duration` is then the maximum. Campaign runs turn
+    # it on (docs/campaigns.md). At rest: over the stretch, the waist and the CoM stay
+    # within the thresholds below of where they were at its start (net motion, so that
+    # the contact chatter of a robot lying on the floor does not count as motion).
+    enabled: bool = False
+    # How long the robot must stay put (s). An unstable stance diverges with a time
+    # constant of about sqrt(z_com / g) = 0.25 s: it cannot stay put this long.
+    settle_time: float = 1.0
+    # Largest displacement of the waist over the stretch (m).
+    base_translation: float = 0.01
+    # Largest rotation of the waist over the stretch (rad).
+    base_rotation: float = 0.02
+    # Largest displacement of the centre of mass over the stretch (m).
+    com_translation: float = 0.01
+
+
+@dc.dataclass
+class Scenario:
+    # Simulated time (s).
+    duration: float = 2.0
+    model: ModelConfig = dc.field(default_factory=ModelConfig)
+    initial: InitialConfig = dc.field(default_factory=InitialConfig)
+    environment: EnvironmentConfig = dc.field(default_factory=EnvironmentConfig)
+    # Drake's MultibodyPlantConfig (time_step, contact_model, discrete_contact_approximation, ...).
+    plant: MultibodyPlantConfig = dc.field(default_factory=_default_plant_config)
+    controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
+    # External pushes that start a fall (ExternallyAppliedSpatialForce).
+    pushes: list[PushConfig] = dc.field(default_factory=list)
+    fall_detection: FallDetectionConfig = dc.field(default_factory=FallDetectionConfig)
+    recording: RecordingConfig = dc.field(default_factory=RecordingConfig)
+    # End the run when the fall is over (at rest), before `duration`.
+    stop_at_rest: StopAtRestConfig = dc.field(default_factory=StopAtRestConfig)
+    # Output directory (relative to the current directory) when the command line gives none.
+    output_dir: str = "out"
+    # Filled by the loader: the scenario's name and the folder of its file (for relative paths).
+    name: str = ""
+    base_dir: str = ""

@@ -34,6 +34,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry.optimization import HPolyhedron, VPolytope
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
 
 from fall_diagram.landing import (
     ArmWorkspace,
@@ -41,17 +44,13 @@ from fall_diagram.landing import (
     dedupe_halfspaces,
     polyhedron_volume_centroid,
 )
-from fall_diagram.robot import make_parser, models_package_xml
+from fall_diagram.robot import HRP4_CHAINS, make_parser, models_package_xml
 
 FORMAT = "fall_diagram.arm_workspace/1"
 MODEL_URL = "package://fall_diagram_models/hrp4/hrp4.urdf"
 COMMAND = "python -m fall_diagram.arm_workspace"
-ARM_JOINTS = {
-    "right": ["R_SHOULDER_P", "R_SHOULDER_R", "R_SHOULDER_Y", "R_ELBOW_P",
-              "R_WRIST_Y", "R_WRIST_P", "R_WRIST_R"],
-    "left": ["L_SHOULDER_P", "L_SHOULDER_R", "L_SHOULDER_Y", "L_ELBOW_P",
-             "L_WRIST_Y", "L_WRIST_P", "L_WRIST_R"],
-}  # fmt: skip
+# the arm chains of the robot (one table: robot.HRP4_CHAINS)
+ARM_JOINTS = {"right": HRP4_CHAINS["right_arm"], "left": HRP4_CHAINS["left_arm"]}
 ARM_FRAMES = {"right": ("r_shoulder", "r_hand"), "left": ("l_shoulder", "l_hand")}
 TORSO_FRAME = "torso"
 DEFAULT_UNIFORM = 3000
@@ -92,8 +91,6 @@ def is_current(workspace: ArmWorkspace, path: Path | None = None) -> bool:
 
 def load_plant(url: str = MODEL_URL):
     """A finalized continuous MultibodyPlant of the robot alone."""
-    from pydrake.multibody.plant import MultibodyPlant
-
     plant = MultibodyPlant(0.0)
     make_parser(plant).AddModelsFromUrl(url)
     plant.Finalize()
@@ -167,8 +164,6 @@ class _ArmKinematics:
         )
 
     def point_and_jacobian(self, qa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        from pydrake.multibody.tree import JacobianWrtVariable
-
         p = self.point(qa)
         J = self.plant.CalcJacobianTranslationalVelocity(
             self.context, JacobianWrtVariable.kQDot, self.hand, np.zeros(3), self.torso, self.torso
@@ -245,8 +240,6 @@ def convex_polyhedron(points: np.ndarray, clip_A=None, clip_b=None) -> Polyhedro
 
     Uses Drake's Qhull wrappers: VPolytope minimal representation -> HPolyhedron, add the
     clip rows, back to vertices, and once more to a minimal H-representation."""
-    from pydrake.geometry.optimization import HPolyhedron, VPolytope
-
     v = VPolytope(np.asarray(points, float).T).GetMinimalRepresentation()
     if clip_A is not None:
         h = HPolyhedron(v)

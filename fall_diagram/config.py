@@ -221,6 +221,11 @@ class ReshapingConfig:
     posture_kp: float = 20.0
     # Knee flexion target (rad) during the fall; hips and ankles take half of it each.
     knee_bend: float = 0.9
+    # Period (s) of the landing-point search (IV-B); its plan is held in between. null: at
+    # every evaluation of its output (the pre-impact tick and the log: twice a tick). The
+    # search costs about 2 ms a call; a BIP moves by a median of 4-11 mm in 20 ms of a
+    # fall (docs/method.md).
+    landing_search_period: Optional[float] = 0.02
     # Self-collision avoidance: velocity dampers on the signed distances of these robot
     # collision-geometry pairs (names as in the model, "<link>_<tag>"), from SceneGraph.
     self_collision_pairs: list[list[str]] = dc.field(default_factory=lambda: [

@@ -20,20 +20,26 @@ from pydrake.multibody.plant import (
     CoulombFriction,
     MultibodyPlant,
 )
+from pydrake.multibody.tree import JointActuatorIndex
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
 from pydrake.systems.sensors import Accelerometer
 
+from fall_diagram.arm_workspace import load_arm_workspace
+from fall_diagram.landing import DEFAULT_FRAMES, Surface, box_surfaces
+from fall_diagram.reshaping import Reshaper
 from fall_diagram.robot import IMU_BODY, IMU_OFFSET, SOLE_FRAMES, Robot, default_gains, make_parser
 from fall_diagram.scenario import Scenario, ScenarioError, resolve_path
-from fall_diagram.systems.gain_controllers import BaselineGainController, GainController
-from fall_diagram.systems.impact_monitor import ImpactMonitor
+from fall_diagram.systems.adaptive_controller import AdaptiveGains
 from fall_diagram.systems.fall_detector import FallDetector
+from fall_diagram.systems.gain_controllers import BaselineGains, GainController, ReferenceSelector
+from fall_diagram.systems.impact_monitor import ImpactMonitor
+from fall_diagram.systems.kinematics import RobotKinematics
+from fall_diagram.systems.landing_search import LandingPointSearch
 from fall_diagram.systems.pd_actuator import PdActuator
+from fall_diagram.systems.preimpact import PreImpactController
 from fall_diagram.systems.pushes import Pushes
 from fall_diagram.systems.rest_detector import RestDetector
-
-GRAVITY = 9.81
 
 
 @dc.dataclass
@@ -44,7 +50,7 @@ class FallDiagram:
     plant: MultibodyPlant
     scene_graph: object
     robot: Robot
-    controller: GainController
+    gains: GainController  # the method (paper V)
     monitor: ImpactMonitor
     pd: PdActuator
     loggers: dict[str, VectorLogSink]
@@ -54,6 +60,7 @@ class FallDiagram:
     surfaces: list = dc.field(default_factory=list)
     detector: FallDetector | None = None
     rest: RestDetector | None = None
+    preimpact: PreImpactController | None = None  # the pre-impact stage (paper IV-C)
     meshcat: Meshcat | None = None
     visualizer: MeshcatVisualizer | None = None
 
@@ -97,8 +104,6 @@ def _environment_properties(env, friction: float) -> ProximityProperties:
 def _add_environment(plant: MultibodyPlant, scenario: Scenario) -> list:
     """The floor and the scenario's boxes, welded to the world; returns the landing
     surfaces (the paper's map of planar surfaces, IV step 2)."""
-    from fall_diagram.landing import Surface, box_surfaces
-
     env = scenario.environment
     props = _environment_properties(env, env.floor_friction)
     # A thick box rather than a HalfSpace: same point contact, and no deformable-contact
@@ -189,34 +194,30 @@ def stiff_gains(robot: Robot, scenario: Scenario) -> tuple[np.ndarray, np.ndarra
     return kp, kd
 
 
-def _make_reshaper(robot: Robot, scenario: Scenario, q_init: np.ndarray, surfaces):
-    """The pre-impact stage, when the scenario detects falls and reshapes."""
-    from fall_diagram.reshaping import Reshaper
-    from fall_diagram.systems.adaptive_controller import body_contact_points
+def has_preimpact_stage(scenario: Scenario) -> bool:
+    """The pre-impact stage runs when the scenario detects falls and reshapes."""
+    return scenario.fall_detection.enabled and scenario.controller.reshaping.enabled
 
+
+def _make_reshaper(robot: Robot, scenario: Scenario, q_init: np.ndarray, surfaces,
+                   kp: np.ndarray, kd: np.ndarray) -> Reshaper:
     c = scenario.controller
-    if not (scenario.fall_detection.enabled and c.reshaping.enabled):
-        return None
-    soles = {k: body_contact_points(robot, k) for k, b in enumerate(robot.impact_bodies)
+    soles = {k: robot.contact_points(k) for k, b in enumerate(robot.impact_bodies)
              if b.name.endswith("sole")}
-    kp, kd = stiff_gains(robot, scenario)
     return Reshaper(robot, c.reshaping, q_init, c.control_period, soles, surfaces,
                     c.impact_force_threshold, kp, kd, scenario.environment.floor_height)
 
 
-def _make_controller(robot: Robot, scenario: Scenario, method: str, q_init: np.ndarray,
-                     reshaper=None):
+def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController:
+    """The method's gain controller (paper V): explicit values from the scenario."""
     c = scenario.controller
     kp, kd = stiff_gains(robot, scenario)
     step = scenario.plant.time_step if c.impact_triggered_tick else None
     if method == "stiff":
-        return BaselineGainController(robot, q_init, kp, kd, kp, kd, "all", c.control_period,
-                                      None, reshaper)
+        return BaselineGains(robot, kp, kd, kp, kd, "all", c.control_period, None)
     if method == "zero":
         zeros = np.zeros(robot.nu)
-        return BaselineGainController(
-            robot, q_init, kp, kd, zeros, zeros, c.zero.scope, c.control_period, step, reshaper
-        )
+        return BaselineGains(robot, kp, kd, zeros, zeros, c.zero.scope, c.control_period, step)
     if method == "oneshot":
         o = c.oneshot
         try:
@@ -224,13 +225,19 @@ def _make_controller(robot: Robot, scenario: Scenario, method: str, q_init: np.n
             kd_low = robot.motor_vector(o.kd, kd * o.kd_scale, what="joint in controller.oneshot.kd")
         except KeyError as e:
             raise ScenarioError(f"scenario '{scenario.name}': {e.args[0]}") from None
-        return BaselineGainController(
-            robot, q_init, kp, kd, kp_low, kd_low, o.scope, c.control_period, step, reshaper
-        )
+        return BaselineGains(robot, kp, kd, kp_low, kd_low, o.scope, c.control_period, step)
     if method == "adaptive":
-        from fall_diagram.systems.adaptive_controller import AdaptiveGainController
-
-        return AdaptiveGainController(robot, q_init, kp, kd, c, scenario, reshaper)
+        a = c.adaptive
+        plant = robot.plant
+        drive_inertia = np.array([
+            plant.get_joint_actuator(JointActuatorIndex(int(i))).default_reflected_inertia()
+            for i in robot.actuator_index])
+        # K <= a fraction of the stiff Kp; B <= a fraction of the explicit PD's stability
+        # limit at the plant step, 2 I_drive / time_step
+        b_max = a.b_max_stability_ratio * 2.0 * drive_inertia / scenario.plant.time_step
+        return AdaptiveGains(robot, kp, kd, a.qp, c.control_period, step,
+                             c.impact_force_threshold, a.k_max_stiff_ratio * kp, b_max,
+                             a.com_task)
     raise ScenarioError(f"unknown method '{method}'")
 
 
@@ -242,6 +249,7 @@ def MakeFallDiagram(
     With a `meshcat`, a MeshcatVisualizer is added (the caller starts the recording).
     """
     method = method or scenario.controller.method
+    c = scenario.controller
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
     plant.set_name("plant")
@@ -255,27 +263,78 @@ def MakeFallDiagram(
     x0 = initial_state(robot, scenario)
     q_init = robot.joint_positions(x0)  # the robot is the plant's only model with state
     dt = scenario.plant.time_step
+    step = dt if c.impact_triggered_tick else None
+    kp_stiff, kd_stiff = stiff_gains(robot, scenario)
 
+    state = plant.get_state_output_port(model_instance)
+    kinematics = builder.AddNamedSystem("kinematics", RobotKinematics(plant))
+    builder.Connect(state, kinematics.GetInputPort("state"))
+    kin = kinematics.GetOutputPort("kinematics")
     pd = builder.AddNamedSystem("pd_actuator", PdActuator.for_robot(robot))
     monitor = builder.AddNamedSystem(
         "impact_monitor",
-        ImpactMonitor(robot, scenario.controller.impact_force_threshold, dt,
-                      scene_graph.model_inspector()),
+        ImpactMonitor(robot, c.impact_force_threshold, dt, scene_graph.model_inspector()),
     )
-    reshaper = _make_reshaper(robot, scenario, q_init, surfaces)
-    controller = builder.AddNamedSystem(
-        "controller", _make_controller(robot, scenario, method, q_init, reshaper)
-    )
-    state = plant.get_state_output_port(model_instance)
     builder.Connect(state, pd.GetInputPort("state"))
     builder.Connect(state, monitor.GetInputPort("state"))
-    builder.Connect(state, controller.GetInputPort("state"))
     builder.Connect(plant.get_contact_results_output_port(), monitor.GetInputPort("contact_results"))
-    for name in ("impact_times", "q_frozen", "contact_forces"):
-        if controller.HasInputPort(name):
-            builder.Connect(monitor.GetOutputPort(name), controller.GetInputPort(name))
-    for name in ("q_ref", "v_ref", "kp", "kd"):
-        builder.Connect(controller.GetOutputPort(name), pd.GetInputPort(name))
+    detector = builder.AddNamedSystem(
+        "fall_detector",
+        FallDetector(robot, scenario.fall_detection, c.control_period,
+                     scenario.environment.floor_height, c.impact_force_threshold),
+    )
+    builder.Connect(kin, detector.GetInputPort("kinematics"))
+    builder.Connect(monitor.GetOutputPort("contact_forces"), detector.GetInputPort("contact_forces"))
+
+    # the pre-impact stage (paper IV-C) gives the nominal references, or the initial posture
+    landing = preimpact = None
+    if has_preimpact_stage(scenario):
+        landing = builder.AddNamedSystem("landing_search", LandingPointSearch(
+            plant, surfaces, load_arm_workspace(), front=c.reshaping.front,
+            model_instance=model_instance, ground_height=scenario.environment.floor_height,
+            frame_names={k: robot.model_name(v) for k, v in DEFAULT_FRAMES.items()},
+            foot_points=robot.sole_points(), period=c.reshaping.landing_search_period))
+        builder.Connect(kin, landing.GetInputPort("kinematics"))
+        builder.Connect(detector.GetOutputPort("fall_state"), landing.GetInputPort("fall_state"))
+        reshaper = _make_reshaper(robot, scenario, q_init, surfaces, kp_stiff, kd_stiff)
+        try:
+            reshaper.set_geometry_pairs(scene_graph.model_inspector())
+        except ValueError as e:
+            raise ScenarioError(f"scenario '{scenario.name}': field "
+                                f"'controller.reshaping.self_collision_pairs': {e}") from None
+        preimpact = builder.AddNamedSystem("preimpact", PreImpactController(
+            robot, reshaper, q_init, c.control_period, step))
+        builder.Connect(kin, preimpact.GetInputPort("kinematics"))
+        builder.Connect(monitor.GetOutputPort("impact_times"), preimpact.GetInputPort("impact_times"))
+        builder.Connect(detector.GetOutputPort("fall_state"), preimpact.GetInputPort("fall_state"))
+        builder.Connect(landing.GetOutputPort("landing_plan"), preimpact.GetInputPort("landing_plan"))
+        builder.Connect(monitor.GetOutputPort("contact_forces"),
+                        preimpact.GetInputPort("contact_forces"))
+        builder.Connect(scene_graph.get_query_output_port(), preimpact.GetInputPort("query"))
+        q_nominal = preimpact.GetOutputPort("q_nominal")
+        v_nominal = preimpact.GetOutputPort("v_nominal")
+    else:
+        q_nominal = builder.AddNamedSystem("q_init", ConstantVectorSource(q_init)).get_output_port()
+        v_nominal = builder.AddNamedSystem(
+            "v_init", ConstantVectorSource(np.zeros(robot.nu))).get_output_port()
+
+    # the post-impact stage (paper V): the frozen references and the method's gains
+    selector = builder.AddNamedSystem("references", ReferenceSelector(robot.nu))
+    builder.Connect(q_nominal, selector.GetInputPort("q_nominal"))
+    builder.Connect(v_nominal, selector.GetInputPort("v_nominal"))
+    builder.Connect(monitor.GetOutputPort("q_frozen"), selector.GetInputPort("q_frozen"))
+    gains = builder.AddNamedSystem("gains", _make_gains(robot, scenario, method))
+    builder.Connect(monitor.GetOutputPort("impact_times"), gains.GetInputPort("impact_times"))
+    if isinstance(gains, AdaptiveGains):
+        builder.Connect(kin, gains.GetInputPort("kinematics"))
+        builder.Connect(monitor.GetOutputPort("q_frozen"), gains.GetInputPort("q_frozen"))
+        builder.Connect(monitor.GetOutputPort("contact_forces"), gains.GetInputPort("contact_forces"))
+        builder.Connect(q_nominal, gains.GetInputPort("q_nominal"))
+        builder.Connect(v_nominal, gains.GetInputPort("v_nominal"))
+    for name in ("q_ref", "v_ref"):
+        builder.Connect(selector.GetOutputPort(name), pd.GetInputPort(name))
+    for name in ("kp", "kd"):
+        builder.Connect(gains.GetOutputPort(name), pd.GetInputPort(name))
     builder.Connect(pd.GetOutputPort("actuation"), plant.get_actuation_input_port(model_instance))
     if scenario.pushes:
         try:
@@ -286,45 +345,17 @@ def MakeFallDiagram(
         pusher = builder.AddNamedSystem("pushes", Pushes(pushes))
         builder.Connect(pusher.GetOutputPort("spatial_forces"),
                         plant.get_applied_spatial_force_input_port())
-    detector = builder.AddNamedSystem(
-        "fall_detector",
-        FallDetector(robot, scenario.fall_detection, scenario.controller.control_period,
-                     scenario.environment.floor_height,
-                     scenario.controller.impact_force_threshold),
-    )
-    builder.Connect(state, detector.GetInputPort("state"))
-    builder.Connect(monitor.GetOutputPort("contact_forces"), detector.GetInputPort("contact_forces"))
-    landing = None
-    if controller.HasInputPort("fall_state"):
-        from fall_diagram.arm_workspace import load_arm_workspace
-        from fall_diagram.landing import DEFAULT_FRAMES
-        from fall_diagram.systems.landing_search import LandingPointSearch
-
-        landing = builder.AddNamedSystem("landing_search", LandingPointSearch(
-            plant, surfaces, load_arm_workspace(), front=scenario.controller.reshaping.front,
-            model_instance=model_instance, ground_height=scenario.environment.floor_height,
-            frame_names={k: robot.model_name(v) for k, v in DEFAULT_FRAMES.items()}))
-        builder.Connect(state, landing.GetInputPort("state"))
-        builder.Connect(detector.GetOutputPort("fall_state"), landing.GetInputPort("fall_state"))
-        builder.Connect(detector.GetOutputPort("fall_state"), controller.GetInputPort("fall_state"))
-        builder.Connect(landing.GetOutputPort("landing_plan"),
-                        controller.GetInputPort("landing_plan"))
-        builder.Connect(scene_graph.get_query_output_port(), controller.GetInputPort("query"))
-        try:
-            reshaper.set_geometry_pairs(scene_graph.model_inspector())
-        except ValueError as e:
-            raise ScenarioError(f"scenario '{scenario.name}': field "
-                                f"'controller.reshaping.self_collision_pairs': {e}") from None
 
     last_push_end = max((p.start + p.duration for p in scenario.pushes), default=0.0)
     rest = builder.AddNamedSystem("rest_detector", RestDetector(
-        robot, scenario.stop_at_rest, scenario.controller.control_period, last_push_end))
-    builder.Connect(state, rest.GetInputPort("state"))
+        robot, scenario.stop_at_rest, c.control_period, last_push_end))
+    builder.Connect(kin, rest.GetInputPort("kinematics"))
     builder.Connect(monitor.GetOutputPort("impact_times"), rest.GetInputPort("impact_times"))
 
     imu = builder.AddNamedSystem(
         "waist_imu",
-        Accelerometer(robot.body(IMU_BODY), RigidTransform(IMU_OFFSET), [0.0, 0.0, -GRAVITY]),
+        Accelerometer(robot.body(IMU_BODY), RigidTransform(IMU_OFFSET),
+                      plant.gravity_field().gravity_vector()),
     )
     builder.Connect(plant.get_body_poses_output_port(), imu.get_body_poses_input_port())
     builder.Connect(
@@ -346,9 +377,9 @@ def MakeFallDiagram(
     log("imu", imu.get_measurement_output_port())
     log("tau_unclipped", pd.GetOutputPort("tau_unclipped"))
     log("actuation", pd.GetOutputPort("actuation"))
-    log("kp", controller.GetOutputPort("kp"))
-    log("kd", controller.GetOutputPort("kd"))
-    log("q_ref", controller.GetOutputPort("q_ref"))
+    log("kp", gains.GetOutputPort("kp"))
+    log("kd", gains.GetOutputPort("kd"))
+    log("q_ref", selector.GetOutputPort("q_ref"))
     log("contact_forces", monitor.GetOutputPort("contact_forces"))
     log("impact_times", monitor.GetOutputPort("impact_times"))
     log("fall_state", detector.GetOutputPort("fall_state"))
@@ -360,12 +391,12 @@ def MakeFallDiagram(
         sink = LogVectorOutput(landing.GetOutputPort("landing_vector"), builder, period)
         sink.set_name("log_landing")
         loggers["landing"] = sink
-        sink = LogVectorOutput(controller.GetOutputPort("preimpact_status"), builder, dt)
+        sink = LogVectorOutput(preimpact.GetOutputPort("preimpact_status"), builder, dt)
         sink.set_name("log_preimpact_status")
         loggers["preimpact_status"] = sink
-    if controller.HasOutputPort("qp_status"):
+    if isinstance(gains, AdaptiveGains):
         # at the plant step: impact-triggered ticks fall between control periods
-        sink = LogVectorOutput(controller.GetOutputPort("qp_status"), builder, dt)
+        sink = LogVectorOutput(gains.GetOutputPort("qp_status"), builder, dt)
         sink.set_name("log_qp_status")
         loggers["qp_status"] = sink
 
@@ -378,8 +409,8 @@ def MakeFallDiagram(
     diagram = builder.Build()
     diagram.set_name(f"fall_diagram[{scenario.name}:{method}]")
     return FallDiagram(
-        diagram=diagram, plant=plant, scene_graph=scene_graph, robot=robot,
-        controller=controller, monitor=monitor, pd=pd, loggers=loggers, scenario=scenario,
-        method=method, x0=x0, surfaces=surfaces, detector=detector, rest=rest, meshcat=meshcat,
-        visualizer=visualizer,
+        diagram=diagram, plant=plant, scene_graph=scene_graph, robot=robot, gains=gains,
+        monitor=monitor, pd=pd, loggers=loggers, scenario=scenario, method=method, x0=x0,
+        surfaces=surfaces, detector=detector, rest=rest, preimpact=preimpact,
+        meshcat=meshcat, visualizer=visualizer,
     )

@@ -291,16 +291,21 @@ class GainQp:
         return sol
 
     def solve(self, plant_context, contact_points, q_ref, v_ref, q_posture,
-              com_target=None) -> GainQpSolution:
+              com_target=None, gains_prev=None) -> GainQpSolution:
         """One control tick at the state stored in plant_context.
 
         contact_points: sequence of ContactPoint. q_ref, v_ref, q_posture: per actuator
         (plant actuator order); e = q_ref - q, edot = v_ref - v on the actuated joints.
-        com_target: world CoM set-point (3,), or None for no CoM task. Never raises.
+        com_target: world CoM set-point (3,), or None for no CoM task. gains_prev: (K, B)
+        of the previous tick for the gain-rate term (a controller passes its own state);
+        None: this object's last successful solve. Never raises.
         """
         t0 = time.perf_counter()
         self.num_ticks += 1
         try:
+            if gains_prev is not None:
+                self.K_prev = np.asarray(gains_prev[0], dtype=float).reshape(self.nS)
+                self.B_prev = np.asarray(gains_prev[1], dtype=float).reshape(self.nS)
             return self._solve(plant_context, contact_points, q_ref, v_ref, q_posture,
                                com_target, t0)
         except Exception as exc:  # noqa: BLE001 - the caller keeps its last gains

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 # The figure tables keep one link or joint per line, hence long lines.
 # ruff: noqa: E501
-
 import argparse
 import math
 from pathlib import Path

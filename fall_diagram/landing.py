@@ -29,24 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
+from fall_diagram.layouts import LANDING_HAND
+
 HANDS = ("r_hand", "l_hand")
 # hand -> (arm key in the workspace data, shoulder frame)
 HAND_ARM = {"r_hand": "right", "l_hand": "left"}
 HAND_SHOULDER = {"r_hand": "r_shoulder", "l_hand": "l_shoulder"}
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
-
-# HRP-4's sole rectangles in the sole frames (sole plane z = 0): the foot plates of
-# models/hrp4/hrp4.urdf (0.18 x 0.10 m, centred 1 cm outwards), whose corners carry the
-# contact spheres. The candidate base points of the stick (paper IV-B: "a projection of the
-# nearest point from feet").
-HRP4_SOLE_CORNERS = {
-    "r_sole": np.array(
-        [[0.09, 0.04, 0.0], [0.09, -0.06, 0.0], [-0.09, 0.04, 0.0], [-0.09, -0.06, 0.0]]
-    ),
-    "l_sole": np.array(
-        [[0.09, 0.06, 0.0], [0.09, -0.04, 0.0], [-0.09, 0.06, 0.0], [-0.09, -0.04, 0.0]]
-    ),
-}
 
 # Frames plan_landing reads (HRP-4 names; override with plan_landing(frame_names=...)).
 DEFAULT_FRAMES = {
@@ -57,12 +46,6 @@ DEFAULT_FRAMES = {
     "l_sole": "l_sole",
 }
 
-# Values per hand in LandingPlan.vector() / the landing_vector port.
-HAND_VECTOR_FIELDS = (
-    "surface_index", "mpip_x", "mpip_y", "mpip_z", "bip_x", "bip_y", "bip_z",
-    "admissible", "front",
-)  # fmt: skip
-HAND_VECTOR_SIZE = len(HAND_VECTOR_FIELDS)
 
 
 def _vec3(v, what: str = "vector") -> np.ndarray:
@@ -686,11 +669,10 @@ class HandLandingPlan:
         return self.surface_index >= 0
 
     def vector(self) -> np.ndarray:
-        """The HAND_VECTOR_FIELDS values (9)."""
-        return np.concatenate(
-            [[float(self.surface_index)], self.mpip_W, self.bip_W,
-             [float(self.admissible), float(self.front)]]
-        )  # fmt: skip
+        """The values of layouts.LANDING_HAND (9)."""
+        return LANDING_HAND.pack(surface_index=float(self.surface_index), mpip=self.mpip_W,
+                                 bip=self.bip_W, admissible=float(self.admissible),
+                                 front=float(self.front))
 
 
 @dc.dataclass
@@ -717,20 +699,11 @@ class LandingPlan:
         return LandingPlan({}, _nan3(), _nan3(), _nan3(), _nan3(), False, valid=False)
 
     def vector(self, hands: Sequence[str] = HANDS) -> np.ndarray:
-        """HAND_VECTOR_FIELDS per hand, concatenated (18 for the two hands); a missing
-        hand (or an invalid plan) gives surface index -1, NaN points, 0 flags."""
-        out = []
-        for h in hands:
-            hp = self.hands.get(h)
-            out.append(hp.vector() if hp is not None else _missing_hand_vector())
-        return np.concatenate(out)
-
-
-def _missing_hand_vector() -> np.ndarray:
-    v = np.full(HAND_VECTOR_SIZE, np.nan)
-    v[0] = -1.0
-    v[7] = v[8] = 0.0
-    return v
+        """layouts.landing_layout(hands): LANDING_HAND per hand, concatenated (18 for the
+        two hands); a missing hand (or an invalid plan) gives surface index -1, NaN
+        points, 0 flags."""
+        return np.concatenate([self.hands[h].vector() if h in self.hands
+                               else LANDING_HAND.defaults() for h in hands])
 
 
 def placed_contains(
@@ -925,7 +898,7 @@ def plan_landing(
     model_instance=None,
     frame_names: Mapping[str, str] | None = None,
     foot_points: Mapping[str, np.ndarray] | None = None,
-    ground_height: float = 0.0,
+    ground_height: float,
     orientation: str = "fall",
     entering_only: bool = True,
     tol: float = 1e-9,
@@ -940,8 +913,8 @@ def plan_landing(
         front: force a front (True) or back (False) fall; None: front when the torso's x
             axis points along d_f.
         base_point: the stick's base (a contact point); None: ``nearest_foot_base_point``
-            of the sole corners ``foot_points`` (default HRP4_SOLE_CORNERS) on the ground
-            plane at ``ground_height``.
+            of the sole corners ``foot_points`` ({sole frame: (k, 3) points in it}, the
+            robot's, ``Robot.sole_points()``) on the ground plane at ``ground_height``.
         model_instance, frame_names: where to find the frames (DEFAULT_FRAMES keys).
         orientation: placed-polyhedron orientation, "fall" or "torso" (see plan_hand).
     """
@@ -955,9 +928,10 @@ def plan_landing(
     shoulders = {h: X(HAND_SHOULDER[h]).translation() for h in HANDS}
     R_WT = X("torso").rotation().matrix()
     if base_point is None:
-        feet = HRP4_SOLE_CORNERS if foot_points is None else foot_points
+        if not foot_points:
+            raise ValueError("plan_landing needs base_point or foot_points")
         pts = []
-        for sole, P in feet.items():
+        for sole, P in foot_points.items():
             X_WS = _frame(plant, names.get(sole, sole), model_instance).CalcPoseInWorld(context)
             pts.append(X_WS.multiply(np.asarray(P, dtype=float).reshape(-1, 3).T).T)
         base_point = nearest_foot_base_point(np.vstack(pts), d_f, gravity, ground_height)

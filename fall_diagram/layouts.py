@@ -98,3 +98,44 @@ REST_STATE = VectorLayout("rest_state", [
     ("settled_at", 1, -1.0),  # time (s) the stretch reached settle_time, -1 before
     ("impacts_seen", 1, 0.0),  # impact bodies touched so far (a new one restarts it)
 ])
+
+# PreImpactController's preimpact_status.
+PREIMPACT_STATUS = VectorLayout("preimpact_status", [
+    ("ticks", 1, 0.0),  # pre-impact QP ticks run since the start
+    ("failures", 1, 0.0),  # failed ticks (the last references are held)
+    ("success", 1, -1.0),  # last tick: 1 solved, 0 failed, -1 not run yet
+    ("tick_ms", 1, 0.0),  # last tick: the whole PreImpactQp.solve() call
+    ("limits_relaxed", 1, 0.0),  # ticks solved only with the joint limits relaxed
+])
+
+# AdaptiveGains' qp_status.
+QP_STATUS = VectorLayout("qp_status", [
+    ("active", 1, 0.0),  # 1 once a chain is compliant (the QP runs), else 0
+    ("success", 1, -1.0),  # last tick: 1 solved, 0 failed (gains held), -1 not run (held)
+    ("failures", 1, 0.0),  # failures counted since the start
+    ("ticks", 1, 0.0),  # QP ticks run since the start
+    ("solve_ms", 1, 0.0),  # last tick: solver time
+    ("update_ms", 1, 0.0),  # last tick: dynamics terms + in-place coefficient updates
+    ("tick_ms", 1, 0.0),  # last tick: the whole GainQp.solve() call
+    ("num_selected", 1, 0.0),  # |S|
+    ("num_contacts", 1, 0.0),  # contact points given to the QP
+    ("iterations", 1, -1.0),  # solver iterations (-1 when not reported)
+    ("program_built", 1, 0.0),  # 1 when this tick built a new MathematicalProgram
+    ("dynamics_ms", 1, 0.0),  # last tick: dynamics terms (H, C, Jacobians) only
+])
+
+# The landing plan as a vector (LandingPointSearch's landing_vector), per hand.
+LANDING_HAND_FIELDS = (
+    ("surface_index", 1, -1.0),  # index in the diagram's surfaces, -1 none
+    ("mpip", 3, float("nan")),  # most probable impact point (world)
+    ("bip", 3, float("nan")),  # best impact point (world)
+    ("admissible", 1, 0.0),  # 1 when the BIP is inside the arm workspace polyhedron
+    ("front", 1, 0.0),  # 1 for a front fall
+)
+LANDING_HAND = VectorLayout("landing_hand", LANDING_HAND_FIELDS)
+
+
+def landing_layout(hands) -> VectorLayout:
+    """The landing_vector: LANDING_HAND for each hand, fields named "<hand>.<field>"."""
+    return VectorLayout("landing_vector", [(f"{h}.{k}", w, d) for h in hands
+                                           for k, w, d in LANDING_HAND_FIELDS])

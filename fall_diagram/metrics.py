@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from fall_diagram.layouts import REST_STATE
+from fall_diagram.landing import HANDS
+from fall_diagram.layouts import FALL_STATE, PREIMPACT_STATUS, REST_STATE, landing_layout
+from fall_diagram.systems.adaptive_controller import qp_status_metrics
 
 # A joint is "at its limit" when closer than this to a position limit (rad): the mechanical
 # stop of the simulation is a stiff constraint that the joint may slightly overrun.
@@ -135,26 +137,29 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
 
     if "fall_state" in logs and len(logs["fall_state"]):
         fs = logs["fall_state"][-1]
-        m["fall_detected"] = bool(fs[0] > 0.5)
-        m["detection_time_s"] = float(fs[1]) if fs[0] > 0.5 else None
-        m["fall_direction"] = [float(v) for v in fs[2:5]] if fs[0] > 0.5 else None
+        detected = FALL_STATE.get(fs, "detected") > 0.5
+        m["fall_detected"] = bool(detected)
+        m["detection_time_s"] = float(FALL_STATE.get(fs, "t_d")) if detected else None
+        m["fall_direction"] = ([float(v) for v in FALL_STATE.get(fs, "d_f")] if detected
+                               else None)
     if "landing" in logs:
         m.update(_landing_metrics(fall, logs, touched))
     if "preimpact_status" in logs and len(logs["preimpact_status"]):
-        pre = logs["preimpact_status"][-1]
-        m["preimpact_qp_ticks"] = int(pre[0])
-        m["preimpact_qp_failures"] = int(pre[1])
-        m["preimpact_qp_limits_relaxed"] = int(pre[4])
-        ticks = logs["preimpact_status"][:, 0]
+        status = logs["preimpact_status"]
+        pre = status[-1]
+        m["preimpact_qp_ticks"] = int(PREIMPACT_STATUS.get(pre, "ticks"))
+        m["preimpact_qp_failures"] = int(PREIMPACT_STATUS.get(pre, "failures"))
+        m["preimpact_qp_limits_relaxed"] = int(PREIMPACT_STATUS.get(pre, "limits_relaxed"))
+        ticks = PREIMPACT_STATUS.get(status, "ticks")
         rows = np.flatnonzero(np.diff(np.concatenate([[0.0], ticks])) > 0)
-        ms = logs["preimpact_status"][rows, 3]
+        ms = PREIMPACT_STATUS.get(status[rows], "tick_ms")
         m["preimpact_qp_tick_ms_median"] = float(np.median(ms)) if len(ms) else None
         m["preimpact_qp_tick_ms_p99"] = float(np.percentile(ms, 99)) if len(ms) else None
     m["impact_spread_s"] = (float(max(touched.values()) - min(touched.values()))
                             if touched else None)
     m.update(_outcome_metrics(fall, logs, m, touched))
     if "qp_status" in logs:
-        m.update(fall.controller.status_metrics(logs))
+        m.update(qp_status_metrics(logs))
 
     sim_time = float(sim_time_s) if sim_time_s is not None else float(t[-1] - t[0])
     m["sim_time_s"] = sim_time
@@ -267,16 +272,13 @@ def _outcome_metrics(fall, logs: dict, m: dict, touched: dict) -> dict:
     return out
 
 
-HANDS = ("r_hand", "l_hand")
-HAND_FIELDS = 9  # fall_diagram.landing.HAND_VECTOR_FIELDS
-
-
 def _landing_metrics(fall, logs: dict, touched: dict) -> dict:
     """The landing plan at the first impact, each hand's first contact vs its BIP, the
     torso orientation error at the first impact (paper IV-B, IV-C)."""
     out: dict = {}
     t_plan, plans = logs["t_landing"], logs["landing"]
-    valid = np.flatnonzero(plans[:, 0] >= 0) if len(plans) else np.array([], int)
+    first_hand = landing_layout(HANDS).slice(f"{HANDS[0]}.surface_index").start
+    valid = np.flatnonzero(plans[:, first_hand] >= 0) if len(plans) else np.array([], int)
     if len(valid) == 0:
         out["landing_plan"] = None
         return out
@@ -285,13 +287,16 @@ def _landing_metrics(fall, logs: dict, touched: dict) -> dict:
     k = before[-1] if len(before) else valid[0]
     plan = {}
     surfaces = fall.surfaces
-    for i, hand in enumerate(HANDS):
-        v = plans[k, HAND_FIELDS * i: HAND_FIELDS * (i + 1)]
-        if v[0] < 0:
+    layout = landing_layout(HANDS)
+    for hand in HANDS:
+        surface = int(layout.get(plans[k], f"{hand}.surface_index"))
+        if surface < 0:
             continue
-        plan[hand] = {"surface": surfaces[int(v[0])].name, "mpip": v[1:4].tolist(),
-                      "bip": v[4:7].tolist(), "admissible": bool(v[7] > 0.5)}
-        out_front = bool(v[8] > 0.5)
+        plan[hand] = {"surface": surfaces[surface].name,
+                      "mpip": layout.get(plans[k], f"{hand}.mpip").tolist(),
+                      "bip": layout.get(plans[k], f"{hand}.bip").tolist(),
+                      "admissible": bool(layout.get(plans[k], f"{hand}.admissible") > 0.5)}
+        out_front = bool(layout.get(plans[k], f"{hand}.front") > 0.5)
     out["landing_plan"] = {"time_s": float(t_plan[k]), "hands": plan,
                            "front": out_front if plan else None}
     robot, plant = fall.robot, fall.plant
@@ -315,7 +320,7 @@ def _landing_metrics(fall, logs: dict, touched: dict) -> dict:
         j = min(int(np.searchsorted(t, min(touched.values()))), len(t) - 1)
         plant.SetPositionsAndVelocities(ctx, robot.model_instance, x[j])
         R = robot.frame("torso").CalcPoseInWorld(ctx).rotation().matrix()
-        d_f = logs["fall_state"][j, 2:5]
+        d_f = FALL_STATE.get(logs["fall_state"][j], "d_f")
         target = np.cross([0.0, 0.0, 1.0], d_f)
         if np.linalg.norm(target) > 1e-9:
             target /= np.linalg.norm(target)

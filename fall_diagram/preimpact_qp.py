@@ -43,29 +43,15 @@ import time
 from typing import Optional, Sequence
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram  # noqa: F401 - the programs' type
 
+from fall_diagram import qp_core as core
 from fall_diagram.config import PreImpactQpConfig
 from fall_diagram.qp_constraints import (
     ContactAccelerationRows,
     JointLimitBounds,
     SelfCollisionDampers,
 )
-from fall_diagram.qp_core import (
-    ActuatorMap,
-    ContactPoint,
-    ContactSet,
-    ProgramCache,
-    QpProgram,
-    add_task_costs,
-    available_solvers,
-    check_contact_inputs,
-    damped_joints,
-    dynamics_terms,
-    make_solver,
-    solve_program,
-    task_terms,
-)
+from fall_diagram.qp_core import ContactPoint, available_solvers  # noqa: F401 - re-exported
 from fall_diagram.tasks import Task
 
 __all__ = [
@@ -133,7 +119,7 @@ def geometry_pairs_by_name(inspector, pairs: Sequence[tuple]) -> list:
     return [(one(a), one(b)) for a, b in pairs]
 
 
-class _Program(QpProgram):
+class _Program(core.QpProgram):
     """The pre-impact QP for one structure (contact points, number of pairs).
 
     Variables: qdd (nv), tau (na, "tau" formulation only), lambda (Nc Ng). Equalities: the
@@ -141,7 +127,7 @@ class _Program(QpProgram):
     contact accelerations (acceleration mode). Inequalities: the torque box ("eliminated"),
     the contact velocities (velocity mode), the self-collision dampers."""
 
-    def __init__(self, o: "PreImpactQp", contacts: ContactSet, npairs: int, build_id: int):
+    def __init__(self, o: "PreImpactQp", contacts: core.ContactSet, npairs: int, build_id: int):
         cfg = o.config
         self.contacts = contacts
         self.contact_rows = ContactAccelerationRows(contacts)
@@ -207,7 +193,7 @@ class PreImpactQp:
             raise ValueError("PreImpactQp: self-collision d_i must exceed d_s")
         if min(cfg.qdd_weight, cfg.lambda_weight, cfg.torque_weight) < 0:
             raise ValueError("PreImpactQp: weights must be >= 0")
-        self._solver_name, self._solver, self._options, self.solver_available = make_solver(
+        self._solver_name, self._solver, self._options, self.solver_available = core.make_solver(
             cfg.solver, cfg.use_tuned_solver_defaults, cfg.solver_options, "PreImpactQp")
         self.formulation = cfg.formulation if cfg.formulation != "auto" else (
             "eliminated" if self._solver_name == "daqp" else "tau")
@@ -216,13 +202,13 @@ class PreImpactQp:
         self._acc_mode = cfg.contact_mode == "acceleration"
         self.tasks = list(tasks or [])
         self.nv = plant.num_velocities()
-        self.actuators = ActuatorMap(plant, "PreImpactQp")
+        self.actuators = core.ActuatorMap(plant, "PreImpactQp")
         self.actuator_names = self.actuators.names
         self.tau_max = cfg.torque_limit_scale * self.actuators.effort
         self.limits = JointLimitBounds(plant, cfg, self.control_period)
         self.dampers = SelfCollisionDampers(plant, cfg, self.control_period)
-        self._damped = damped_joints(plant) if cfg.include_joint_damping else []
-        self._cache = ProgramCache(cfg.max_cached_programs)
+        self._damped = core.damped_joints(plant) if cfg.include_joint_damping else []
+        self._cache = core.ProgramCache(cfg.max_cached_programs)
         self.num_ticks = 0
         self.last_program: Optional[_Program] = None
 
@@ -254,9 +240,9 @@ class PreImpactQp:
         return self.dampers.distance_terms(plant_context, query_object, pairs)
 
     def _program(self, contact_points, npairs: int):
-        key = (ContactSet.key(contact_points), int(npairs))
+        key = (core.ContactSet.key(contact_points), int(npairs))
         return self._cache.get(key, lambda build_id: _Program(
-            self, ContactSet(self.plant, contact_points, self.config.num_generators),
+            self, core.ContactSet(self.plant, contact_points, self.config.num_generators),
             npairs, build_id))
 
     # ---------------------------------------------------------------------------------
@@ -288,7 +274,7 @@ class PreImpactQp:
         cfg = self.config
         plant = self.plant
         try:
-            points, _, normals = check_contact_inputs(contact_points)
+            points, _, normals = core.check_contact_inputs(contact_points)
             pairs = [tuple(p) for p in (pairs or [])]
             if any(len(p) != 2 for p in pairs):
                 raise ValueError("self_collision_pairs must be pairs of GeometryId")
@@ -314,7 +300,7 @@ class PreImpactQp:
 
         # ---------------- dynamics and contact terms (world frame, Drake's v)
         t_dyn0 = time.perf_counter()
-        H, C = dynamics_terms(plant, ctx, self._damped)
+        H, C = core.dynamics_terms(plant, ctx, self._damped)
         contacts = prog.contacts
         contacts.update_jacobians(plant, ctx)
         Ac, bc = prog.contact_rows.update(ctx)
@@ -324,7 +310,7 @@ class PreImpactQp:
 
         # ---------------- tasks -> cost rows  (sum_k || sqrt(w_k) (J_k qdd - y_k) ||^2)
         try:
-            terms, used = task_terms(tasks, plant, ctx, "PreImpactQp")
+            terms, used = core.task_terms(tasks, plant, ctx, "PreImpactQp")
         except ValueError as exc:
             return self._fail(str(exc), t0, **common)
         t_task1 = time.perf_counter()
@@ -362,7 +348,7 @@ class PreImpactQp:
         prog.Q[:] = 0.0
         prog.bq[:] = 0.0
         prog.c0 = 0.0
-        add_task_costs(prog, terms, None, None, iq)
+        core.add_task_costs(prog, terms, None, None, iq)
         wtau = cfg.torque_weight
         if not self._tau_form and wtau > 0:
             # w_tau ||T x + Ca||^2 with T = [H_a, -(J^T G)_a] over (qdd, lambda)
@@ -458,7 +444,7 @@ class PreImpactQp:
     def _attempt(self, prog, common):
         """One solver call on prog: (status, x or None); fills the timings of common."""
         self.last_program = prog
-        out = solve_program(self._solver, self._options, prog, self.config.warm_start,
+        out = core.solve_program(self._solver, self._options, prog, self.config.warm_start,
                             self.config.violation_tolerance, common)
         common.pop("optimal_cost", None)  # this QP reports its cost with the constant term
         return out

@@ -16,6 +16,7 @@ A group's rows are (A (rows x nv), lo, hi): lo <= A qdd <= hi.
 from typing import Sequence
 
 import numpy as np
+from pydrake.multibody.tree import JointIndex
 
 from fall_diagram.qp_core import KV, ContactSet, contact_rotation, rigid_basis
 
@@ -142,8 +143,6 @@ class JointLimitBounds:
     win; conflicting position bounds: their midpoint."""
 
     def __init__(self, plant, config, control_period: float):
-        from pydrake.multibody.tree import JointIndex
-
         self.config = cfg = config
         self.dT = float(control_period)
         qlo, qhi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()

@@ -9,34 +9,37 @@ accelerations; they are integrated over one control period from the measured sta
 q_ref, v_ref for the motors that have not touched yet.
 """
 
-from typing import Optional
 
 import numpy as np
 
-from fall_diagram.gain_qp import ContactPoint
 from fall_diagram.config import ReshapingConfig
-from fall_diagram.preimpact_qp import PreImpactQp
+from fall_diagram.landing import HANDS, closest_point
+from fall_diagram.preimpact_qp import PreImpactQp, geometry_pairs_by_name
+from fall_diagram.qp_core import ContactPoint
 from fall_diagram.tasks import (
+    Plane,
     PostureTask,
     RelativeDistanceTask,
-    Surface as TaskSurface,
     SurfacePositionTask,
     VectorOrientationTask,
     vector_orientation_targets,
 )
 
-HANDS = ("r_hand", "l_hand")
 # A sole corner counts as touching when this close to the floor (m).
 CORNER_CONTACT_HEIGHT = 0.002
 
 
 class Reshaper:
-    """Owns the tasks and the PreImpactQp; one `step` per control tick while falling."""
+    """Owns the tasks and the PreImpactQp; one `step` per control tick while falling.
+
+    Pure math on a plant context holding the measured state (the diagram's shared
+    kinematics snapshot): no state of its own beyond the QP's warm starts and
+    self-collision damping (``reset``)."""
 
     def __init__(self, robot, config: ReshapingConfig, q_init: np.ndarray, period: float,
                  sole_points: dict[int, list[ContactPoint]], surfaces: list,
                  contact_threshold: float, kp: np.ndarray, kd: np.ndarray,
-                 floor_height: float = 0.0):
+                 floor_height: float):
         self.robot = robot
         self.kp = np.asarray(kp, dtype=float)
         self.kd = np.asarray(kd, dtype=float)
@@ -48,7 +51,6 @@ class Reshaper:
         self.sole_points = sole_points  # impact body number -> its contact points
         plant = robot.plant
         self.qp = PreImpactQp(plant, config.qp, control_period=period)
-        self.context = plant.CreateDefaultContext()
         c = config
         q_post = np.array(q_init, dtype=float)
         for side in ("R", "L"):
@@ -64,7 +66,7 @@ class Reshaper:
         self.orientation = VectorOrientationTask(
             torso, [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], name="torso_orientation",
             weight=c.orientation_weight, kp=c.orientation_kp)
-        floor = TaskSurface.from_point_normal([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+        floor = Plane.from_point_normal([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
         self.hand_tasks = {
             h: SurfacePositionTask(robot.frame(h), [0.0, 0.0, 0.0], floor, name=f"{h}_position",
                                    weight=c.hand_position_weight, kp=c.hand_position_kp)
@@ -82,15 +84,14 @@ class Reshaper:
             robot.frame("l_hand"), [0.0, 0.0, 0.0], floor, name="hands_relative_distance",
             weight=c.relative_distance_weight, kp=c.relative_distance_kp)
         self.pairs = []
-        self.min_self_distance = np.inf  # smallest signed distance of the pairs seen (m)
-        self.ticks = 0
-        self.failures = 0
+
+    def reset(self) -> None:
+        """A new simulation: forget the QP's warm starts and damping state."""
+        self.qp.reset()
 
     def set_geometry_pairs(self, inspector) -> None:
         """Resolves the configured self-collision pairs in the scene graph (ValueError
         naming the geometry when one is missing)."""
-        from fall_diagram.preimpact_qp import geometry_pairs_by_name
-
         names = [(self._geometry_name(a), self._geometry_name(b))
                  for a, b in self.config.self_collision_pairs]
         self.pairs = geometry_pairs_by_name(inspector, names)
@@ -104,9 +105,10 @@ class Reshaper:
                 return self.robot.model_name(link) + name[len(link):]
         return name
 
-    def tasks_for(self, x: np.ndarray, d_f: np.ndarray, plan) -> list:
-        """Task targets for this tick (IV-C) from the fall direction and the landing plan."""
-        R_WT = self.robot.frame("torso").CalcPoseInWorld(self.context).rotation()
+    def tasks_for(self, ctx, d_f: np.ndarray, plan) -> list:
+        """Task targets for this tick (IV-C) from the fall direction and the landing plan;
+        ctx: a plant context holding the state."""
+        R_WT = self.robot.frame("torso").CalcPoseInWorld(ctx).rotation()
         front = self.config.front
         if front is None and plan:
             front = plan.front
@@ -118,14 +120,14 @@ class Reshaper:
             for hand_plan in plan.hands.values():
                 if not hand_plan.found:
                     continue
-                s = TaskSurface.from_point_normal(
+                s = Plane.from_point_normal(
                     hand_plan.bip_W, self._surface_normal(plan, hand_plan))
                 task = self.hand_tasks[hand_plan.hand]
                 task.set_target(surface=s)
                 task.set_target_point_W(hand_plan.bip_W)
                 surfaces[hand_plan.hand] = s
                 tasks.append(task)
-                clearance = self._clearance_task(hand_plan, s)
+                clearance = self._clearance_task(ctx, hand_plan, s)
                 if clearance is not None:
                     tasks.append(clearance)
             if len(surfaces) == 2:
@@ -133,16 +135,14 @@ class Reshaper:
                 tasks.append(self.distance)
         return tasks
 
-    def _clearance_task(self, hand_plan, s):
+    def _clearance_task(self, ctx, hand_plan, s):
         """The hand's clearance task while it is not yet over its raised surface."""
-        from fall_diagram.landing import closest_point
-
         surface = self.surfaces[hand_plan.surface_index]
         n = np.asarray(surface.normal_W, dtype=float)
         if float(n @ (surface.vertices_W[0] - np.array([0, 0, self.floor_height]))) <= 0.01 \
                 and abs(n[2]) > 0.9:
             return None  # the floor (or a surface at its height): nothing to clear
-        p = self.robot.frame(hand_plan.hand).CalcPoseInWorld(self.context).translation()
+        p = self.robot.frame(hand_plan.hand).CalcPoseInWorld(ctx).translation()
         d = p - closest_point(surface, p)
         if np.linalg.norm(d - (d @ n) * n) < 0.02:
             return None  # over the surface: the relative-distance task brings it down
@@ -155,10 +155,10 @@ class Reshaper:
     def _surface_normal(self, plan, hand_plan) -> np.ndarray:
         return np.asarray(self.surfaces[hand_plan.surface_index].normal_W, dtype=float)
 
-    def touching_points(self, soles_touching: list[int]) -> list[ContactPoint]:
+    def touching_points(self, ctx, soles_touching: list[int]) -> list[ContactPoint]:
         """The sole corners of the touching soles that are on the floor now (a foot that
         tips over its toes keeps only its toe corners: the QP must not hold the heels)."""
-        plant, ctx = self.robot.plant, self.context
+        plant = self.robot.plant
         points = []
         for k in soles_touching:
             for p in self.sole_points.get(k, []):
@@ -168,7 +168,7 @@ class Reshaper:
                     points.append(p)
         return points
 
-    def step(self, x: np.ndarray, d_f: np.ndarray, plan, soles_touching: list[int],
+    def step(self, kinematics, d_f: np.ndarray, plan, soles_touching: list[int],
              query_object=None):
         """(q_ref, v_ref) per motor for this tick, and the QP solution.
 
@@ -177,19 +177,14 @@ class Reshaper:
         q_ref = q + (tau* - Kd (v_ref - v)) / Kp, so the PD's command starts inside the
         QP's torque limits instead of saturating on a reference one period ahead."""
         robot = self.robot
-        robot.plant.SetPositionsAndVelocities(self.context, x)
-        tasks = self.tasks_for(x, d_f, plan)
-        points = self.touching_points(soles_touching)
+        ctx = kinematics.context
+        tasks = self.tasks_for(ctx, d_f, plan)
+        points = self.touching_points(ctx, soles_touching)
         pairs = self.pairs if query_object is not None else None
-        sol = self.qp.solve(self.context, points, tasks, pairs, query_object)
-        if sol.self_collision_distances is not None and len(sol.self_collision_distances):
-            self.min_self_distance = min(self.min_self_distance,
-                                         float(np.min(sol.self_collision_distances)))
-        self.ticks += 1
-        q = robot.joint_positions(x)
-        v = robot.joint_velocities(x)
+        sol = self.qp.solve(ctx, points, tasks, pairs, query_object)
+        q = robot.joint_positions(kinematics.x)
+        v = robot.joint_velocities(kinematics.x)
         if not sol.success:
-            self.failures += 1
             return None, sol
         T = self.period
         qdd = sol.qdd[robot.v_index]

@@ -18,6 +18,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JointActuatorIndex, ModelInstanceIndex
 
 from fall_diagram.hrp4_model import MOTOR_JOINTS
+from fall_diagram.qp_core import ContactPoint
 
 # The 30 motors of HRP-4, in the reference description's order (one home: the model's table).
 HRP4_MOTORS = list(MOTOR_JOINTS)
@@ -152,7 +153,6 @@ class Robot:
         self.effort_limit = np.zeros(self.nu)
         self.lower = np.zeros(self.nu)
         self.upper = np.zeros(self.nu)
-        self.velocity_limit = np.zeros(self.nu)
         joint_to_actuator = {}
         for a in range(self.nu):
             act = plant.get_joint_actuator(JointActuatorIndex(a))
@@ -172,15 +172,12 @@ class Robot:
             self.v_index[i] = joint.velocity_start()
             self.lower[i] = joint.position_lower_limits()[0]
             self.upper[i] = joint.position_upper_limits()[0]
-            self.velocity_limit[i] = joint.velocity_upper_limits()[0]
             self.effort_limit[i] = plant.get_joint_actuator(
                 JointActuatorIndex(int(self.actuator_index[i]))
             ).effort_limit()
         if not np.all(np.isfinite(self.effort_limit)):
             bad = [m for m, e in zip(self.motors, self.effort_limit) if not np.isfinite(e)]
             raise ValueError(f"joints without effort limits in the model: {bad}")
-        # Drake orders actuation inputs by actuator index; B maps motor order -> actuation.
-        self.motor_of_actuator = np.argsort(self.actuator_index)
         self.chains = {c: [self.motors.index(m) for m in ms] for c, ms in HRP4_CHAINS.items()}
         self.impact_bodies = list(HRP4_IMPACT_BODIES)
         self.impact_body_index = {}  # plant BodyIndex -> impact body number
@@ -239,10 +236,11 @@ class Robot:
     def joint_velocities(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x)[self.plant.num_positions() + self.v_index]
 
-    def actuation_from_motor_torques(self, tau_motor: np.ndarray) -> np.ndarray:
-        u = np.zeros(self.nu)
-        u[self.actuator_index] = tau_motor
-        return u
+    def to_actuators(self, motor_vector: np.ndarray) -> np.ndarray:
+        """A per-motor vector (HRP4_MOTORS order) in the plant's actuator order."""
+        out = np.empty(self.nu)
+        out[self.actuator_index] = motor_vector
+        return out
 
     def chain_motors_of_bodies(self, bodies: list[int]) -> list[int]:
         """Motor indices selected by a set of impact bodies (union, in motor order)."""
@@ -250,6 +248,25 @@ class Robot:
         for k in bodies:
             selected.update(self.motor(m) for m in self.impact_bodies[k].motors)
         return sorted(selected)
+
+    def contact_points(self, k: int) -> list[ContactPoint]:
+        """Predefined contact points of impact body k, in its frame: the bottom of each sole
+        corner sphere (the sole plane), the centre of a knee or hand pad sphere."""
+        spec = self.impact_bodies[k]
+        points = []
+        for sphere in self.contact_spheres.get(spec.name, []):
+            p = np.array(sphere.p_BS, dtype=float)
+            if spec.name.endswith("sole"):
+                p = p - np.array([0.0, 0.0, sphere.radius])
+            points.append(ContactPoint(body_name=self.model_name(spec.body), p_BC=p.tolist()))
+        return points
+
+    def sole_points(self) -> dict[str, np.ndarray]:
+        """The sole corners (the contact spheres' bottoms, in the sole frames) of each sole:
+        the candidate base points of the landing search's stick (paper IV-B)."""
+        names = [b.name for b in self.impact_bodies]
+        return {self.model_name(s): np.array([c.p_BC for c in self.contact_points(
+            names.index(s))]) for s in SOLE_FRAMES}
 
     def _find_contact_spheres(self, scene_graph) -> None:
         inspector = scene_graph.model_inspector()

@@ -15,6 +15,7 @@ the field (`ScenarioError`). The schema and every default live in ``fall_diagram
 
 import dataclasses as dc
 import math
+import re
 import typing
 from pathlib import Path
 from typing import Any
@@ -198,8 +199,6 @@ def _explain(e: Exception) -> str:
     msg = " ".join(str(e).split())
     if "did not match any visited value entry" in msg:
         # e.g. "... key 'foo' did not match any visited value entry for <root> ..."
-        import re
-
         m = re.search(r"key '([^']+)' did not match any visited value entry for ([^ ]+)", msg)
         if m:
             key, parent = m.groups()
@@ -251,6 +250,9 @@ def validate_scenario(s: Scenario, where: str) -> None:
         "must be >= 0",
     )
     _check(s.recording.frames_per_second > 0, where, "recording.frames_per_second", "must be > 0")
+    period = c.reshaping.landing_search_period
+    _check(period is None or period > 0, where, "controller.reshaping.landing_search_period",
+           "must be > 0 (or null: at every evaluation)")
     rest = s.stop_at_rest
     for field in ("settle_time", "base_translation", "base_rotation", "com_translation"):
         _check(getattr(rest, field) > 0, where, f"stop_at_rest.{field}", "must be > 0")

@@ -16,9 +16,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
 from fall_diagram.diagram import FallDiagram, MakeFallDiagram
+from fall_diagram.layouts import REST_STATE
 from fall_diagram.metrics import compute_metrics
 from fall_diagram.scenario import Scenario
-from fall_diagram.layouts import REST_STATE
 
 
 class SimulationError(RuntimeError):

@@ -38,7 +38,7 @@ __all__ = [
     "ComTask",
     "PostureTask",
     "RelativeDistanceTask",
-    "Surface",
+    "Plane",
     "SurfacePositionTask",
     "Task",
     "TaskTerm",
@@ -91,15 +91,6 @@ class TaskTerm:
     def dim(self) -> int:
         return int(self.g.shape[0])
 
-    @property
-    def y_err(self) -> np.ndarray:
-        """Alias of g."""
-        return self.g
-
-    @property
-    def y_dot(self) -> np.ndarray:
-        """Alias of g_dot (= J v, the time derivative of the task error)."""
-        return self.g_dot
 
 
 class _FrameRef:
@@ -240,11 +231,6 @@ class VectorOrientationTask(Task):
         if u_target_W is not None:
             self.u_target_W = _unit(u_target_W, "u_target_W")
 
-    def current_vector(self, plant, context) -> np.ndarray:
-        """u = R_WB u_B in the world."""
-        B = self.frame.get(plant)
-        return B.CalcRotationMatrixInWorld(context).matrix() @ self.u_B
-
     def evaluate(self, plant, context) -> TaskTerm:
         B = self.frame.get(plant)
         W = plant.world_frame()
@@ -325,8 +311,10 @@ def vector_orientation_targets(d_f_W, torso_R_WT, front: Optional[bool] = None,
 
 
 @dataclasses.dataclass
-class Surface:
-    """A fixed plane: origin_W on it, R_WS whose third column is the unit normal."""
+class Plane:
+    """A fixed plane of a task: origin_W on it, R_WS whose third column is the unit normal
+    (a landing surface, ``landing.Surface``, is a bounded polygon; a task needs only its
+    plane)."""
 
     origin_W: np.ndarray
     R_WS: np.ndarray
@@ -336,8 +324,8 @@ class Surface:
         return self.R_WS[:, 2]
 
     @staticmethod
-    def from_point_normal(point_W, normal_W, x_hint_W=(1.0, 0.0, 0.0)) -> "Surface":
-        """Surface through point_W with normal normal_W; x axis = x_hint projected on it."""
+    def from_point_normal(point_W, normal_W, x_hint_W=(1.0, 0.0, 0.0)) -> "Plane":
+        """Plane through point_W with normal normal_W; x axis = x_hint projected on it."""
         n = _unit(normal_W, "normal_W")
         x = np.asarray(x_hint_W, dtype=float).reshape(3)
         x = x - float(x @ n) * n
@@ -346,25 +334,25 @@ class Surface:
             a[int(np.argmin(np.abs(n)))] = 1.0
             x = a - float(a @ n) * n
         x /= np.linalg.norm(x)
-        return Surface(_vec3(point_W, "point_W"), np.column_stack([x, np.cross(n, x), n]))
+        return Plane(_vec3(point_W, "point_W"), np.column_stack([x, np.cross(n, x), n]))
 
     @staticmethod
-    def coerce(s) -> "Surface":
-        """A Surface, a (point_W, normal_W) pair, or an object with origin_W and R_WS."""
-        if isinstance(s, Surface):
+    def coerce(s) -> "Plane":
+        """A Plane, a (point_W, normal_W) pair, or an object with origin_W and R_WS."""
+        if isinstance(s, Plane):
             return s
         if hasattr(s, "R_WS") and hasattr(s, "origin_W"):
-            return Surface.from_rotation(s.origin_W, s.R_WS)
+            return Plane.from_rotation(s.origin_W, s.R_WS)
         point, normal = s
-        return Surface.from_point_normal(point, normal)
+        return Plane.from_point_normal(point, normal)
 
     @staticmethod
-    def from_rotation(origin_W, R_WS) -> "Surface":
+    def from_rotation(origin_W, R_WS) -> "Plane":
         R = R_WS.matrix() if hasattr(R_WS, "matrix") else \
             np.asarray(R_WS, dtype=float).reshape(3, 3)
         if not np.isfinite(R).all() or np.abs(R.T @ R - np.eye(3)).max() > 1e-6:
             raise ValueError("R_WS must be a rotation matrix")
-        return Surface(_vec3(origin_W, "origin_W"), R.copy())
+        return Plane(_vec3(origin_W, "origin_W"), R.copy())
 
 
 class RelativeDistanceTask(Task):
@@ -392,8 +380,8 @@ class RelativeDistanceTask(Task):
         self.frame2 = _FrameRef(frame2)
         self.p1_B = _vec3(p1_B, "p1_B")
         self.p2_B = _vec3(p2_B, "p2_B")
-        self.surface1 = Surface.coerce(surface1)
-        self.surface2 = Surface.coerce(surface2)
+        self.surface1 = Plane.coerce(surface1)
+        self.surface2 = Plane.coerce(surface2)
         self.radius1 = float(radius1)
         self.radius2 = float(radius2)
         self.target = float(target)
@@ -404,9 +392,9 @@ class RelativeDistanceTask(Task):
 
     def set_surfaces(self, surface1=None, surface2=None) -> None:
         if surface1 is not None:
-            self.surface1 = Surface.coerce(surface1)
+            self.surface1 = Plane.coerce(surface1)
         if surface2 is not None:
-            self.surface2 = Surface.coerce(surface2)
+            self.surface2 = Plane.coerce(surface2)
 
     @staticmethod
     def _side(plant, context, frame_ref, p_B, surface, radius):
@@ -448,7 +436,7 @@ class SurfacePositionTask(Task):
         super().__init__(**kw)
         self.frame = _FrameRef(frame)
         self.p_B = _vec3(p_B, "p_B")
-        self.surface = Surface.coerce(surface)
+        self.surface = Plane.coerce(surface)
         self.target_xy = self._xy(target_xy)
 
     @staticmethod
@@ -464,7 +452,7 @@ class SurfacePositionTask(Task):
 
     def set_target(self, target_xy=None, surface=None) -> None:
         if surface is not None:
-            self.surface = Surface.coerce(surface)
+            self.surface = Plane.coerce(surface)
         if target_xy is not None:
             self.target_xy = self._xy(target_xy)
 

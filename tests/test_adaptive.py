@@ -4,12 +4,14 @@ import numpy as np
 import pytest
 
 from conftest import drop_run, drop_scenario
-from fall_diagram.systems.adaptive_controller import STATUS
+from fall_diagram.layouts import QP_STATUS
+from fall_diagram.systems.adaptive_controller import AdaptiveGains
+from fall_diagram.systems.kinematics import Kinematics
 
 
 def tick_rows(run):
-    s = run.logs["qp_status"]
-    return np.flatnonzero(np.diff(np.concatenate([[0.0], s[:, STATUS["ticks"]]])) > 0)
+    ticks = QP_STATUS.get(run.logs["qp_status"], "ticks")
+    return np.flatnonzero(np.diff(np.concatenate([[0.0], ticks])) > 0)
 
 
 def test_adaptive_keeps_torques_within_limits_at_every_tick():
@@ -26,7 +28,7 @@ def test_adaptive_gains_are_the_qps_not_the_stiff_ones():
     """After the impact the legs' gains are far below the stiff ones most of the time: the
     QP relaxes them (paper V)."""
     run = drop_run("adaptive")
-    ctrl = run.fall.controller
+    ctrl = run.fall.gains
     t_imp = run.metrics["impact_time_s"]
     after = run.logs["t"] > t_imp + 0.01
     for joint in ("R_HIP_P", "R_KNEE_P", "R_ANKLE_P"):
@@ -70,7 +72,7 @@ def test_infeasible_qp_falls_back_and_the_run_completes():
     assert m["qp_failures"] > 10
     rows = tick_rows(r)
     status = r.logs["qp_status"]
-    failed = rows[status[rows, STATUS["success"]] == 0]
+    failed = rows[QP_STATUS.get(status[rows], "success") == 0]
     assert len(failed) == m["qp_failures"]
     legs = r.fall.robot.chains["right_leg"] + r.fall.robot.chains["left_leg"]
     for k in failed:
@@ -78,21 +80,41 @@ def test_infeasible_qp_falls_back_and_the_run_completes():
         np.testing.assert_array_equal(r.logs["kd"][k, legs], r.logs["kd"][k - 1, legs])
 
 
-def test_nan_state_is_a_counted_failure_that_holds_the_last_gains():
+class SensorFault(AdaptiveGains):
+    """Test-side fault injector: from FAULT_T on, the QP sees a non-finite state (a sensor
+    fault), while the plant goes on."""
+
+    FAULT_T = 0.55
+
+    def kinematics(self, context):
+        kinematics = super().kinematics(context)
+        if context.get_time() < self.FAULT_T:
+            return kinematics
+        broken = Kinematics(kinematics.plant)
+        broken.update(np.full_like(kinematics.x, np.nan))
+        return broken
+
+
+def test_nan_state_is_a_counted_failure_that_holds_the_last_gains(monkeypatch):
+    import fall_diagram.diagram
     from fall_diagram.diagram import MakeFallDiagram
     from fall_diagram.simulate import collect_logs
     from pydrake.systems.analysis import Simulator
 
+    monkeypatch.setattr(fall_diagram.diagram, "AdaptiveGains", SensorFault)
     fall = MakeFallDiagram(drop_scenario(0.7), method="adaptive")
-    fall.controller.inject_failure_after(0.55)
+    assert isinstance(fall.gains, SensorFault)
     sim = Simulator(fall.diagram)
     fall.set_initial_state(sim.get_mutable_context())
     sim.AdvanceTo(0.7)
     logs = collect_logs(fall, sim.get_context())
     s = logs["qp_status"]
     t = logs["t"]
-    assert s[-1, STATUS["failures"]] > 10
-    held = logs["kp"][t > 0.56]
+    assert QP_STATUS.get(s[-1], "failures") > 10
+    # before the fault the gains changed tick to tick; from it on they are held
+    before = logs["kp"][(t > 0.46) & (t < SensorFault.FAULT_T)]
+    assert np.ptp(before, axis=0).max() > 1.0
+    held = logs["kp"][t > SensorFault.FAULT_T + 0.006]
     np.testing.assert_array_equal(held, np.broadcast_to(held[0], held.shape))
 
 
@@ -102,16 +124,16 @@ def test_qp_contacts_are_the_impacted_bodies_predefined_points():
     from fall_diagram.diagram import MakeFallDiagram
 
     fall = MakeFallDiagram(drop_scenario(0.1), method="adaptive")
-    ctrl, robot = fall.controller, fall.robot
+    ctrl, robot = fall.gains, fall.robot
     names = [b.name for b in robot.impact_bodies]
-    r_sole = ctrl._contact_points[names.index("r_sole")]
+    r_sole = ctrl.contact_points[names.index("r_sole")]
     assert len(r_sole) == 4
     p = np.array([c.p_BC for c in r_sole])
     np.testing.assert_allclose(p[:, 2], 0.0, atol=1e-12)  # the sole plane
     np.testing.assert_allclose(sorted(set(np.round(np.abs(p[:, 0]), 6))), [0.09])
     assert all(c.body_name == "r_sole" for c in r_sole)
     # one point per knee and hand pad
-    assert len(ctrl._contact_points[names.index("r_knee")]) == 1
+    assert len(ctrl.contact_points[names.index("r_knee")]) == 1
     # during the drop the QP got 8 points with both feet down
     s = drop_run("adaptive").logs["qp_status"]
-    assert s[:, STATUS["num_contacts"]].max() == 8
+    assert QP_STATUS.get(s, "num_contacts").max() == 8

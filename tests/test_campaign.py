@@ -68,8 +68,10 @@ def test_smoke_campaign_has_a_row_per_run(smoke_local):
     # the drop was released at 0.6 m: impact at sqrt(2 h / g) within a couple of steps
     assert drops["impact_time_s"].to_numpy() == pytest.approx(math.sqrt(1.2 / 9.81), abs=3e-3)
     # a run ends when the fall is over (at rest) or at the 3 s maximum, never otherwise
+    # (tests/test_outcomes.py checks runs that do come to rest)
     ended_early = df["sim_time_s"] < 3.0 - 1e-9
-    assert ended_early.any() and df.loc[ended_early, "at_rest_at_end"].all()
+    assert df.loc[ended_early, "at_rest_at_end"].all()
+    assert (df["sim_time_s"] <= 3.0 + 1e-9).all()
     # the push the robot stands: no impact, no fall, no QP tick -> nulls, not zeros
     nofall = df[df["family"] == "nofall"].iloc[0]
     assert not nofall["fall_detected"] and nofall["qp_ticks"] == 0

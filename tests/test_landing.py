@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from fall_diagram.landing import (
-    HAND_VECTOR_SIZE,
     ArmWorkspace,
     StickModel,
     Surface,
@@ -23,6 +22,17 @@ from fall_diagram.landing import (
     plan_landing_from_points,
 )
 
+from fall_diagram.layouts import FALL_STATE, LANDING_HAND  # noqa: E402
+from fall_diagram.systems.kinematics import Kinematics  # noqa: E402
+
+# HRP-4's sole corners in its sole frames (the contact spheres' bottoms of models/hrp4;
+# the diagram reads them from the robot, Robot.sole_points())
+SOLE_CORNERS = {
+    "r_sole": np.array([[0.09, 0.04, 0.0], [0.09, -0.06, 0.0], [-0.09, 0.04, 0.0],
+                        [-0.09, -0.06, 0.0]]),
+    "l_sole": np.array([[0.09, 0.06, 0.0], [0.09, -0.04, 0.0], [-0.09, 0.06, 0.0],
+                        [-0.09, -0.04, 0.0]]),
+}
 X = np.array([1.0, 0.0, 0.0])
 Y = np.array([0.0, 1.0, 0.0])
 Z = np.array([0.0, 0.0, 1.0])
@@ -208,7 +218,7 @@ def test_fallback_nearest_bip_when_none_admissible():
         assert hp.surface_name == "C" and not hp.admissible
         assert hp.distance == pytest.approx(0.04)
     v = p.vector()
-    assert v.shape == (2 * HAND_VECTOR_SIZE,)
+    assert v.shape == (2 * LANDING_HAND.size,)
     assert v[0] == 1 and v[7] == 0 and v[8] == 1
 
 
@@ -359,21 +369,25 @@ def test_landing_point_search_system():
     ws = load_arm_workspace()
     floor = rect("floor", -5, 5, -5, 5, 0.0)
     ctx = tilted_standing_state(plant)
-    system = LandingPointSearch(plant, [floor], ws)
-    assert [system.get_input_port(i).get_name() for i in range(2)] == ["state", "fall_state"]
+    system = LandingPointSearch(plant, [floor], ws, foot_points=SOLE_CORNERS)
+    assert [system.get_input_port(i).get_name() for i in range(2)] == [
+        "kinematics", "fall_state"]
     assert [system.get_output_port(i).get_name() for i in range(2)] == [
         "landing_plan",
         "landing_vector",
     ]
     sc = system.CreateDefaultContext()
-    system.GetInputPort("state").FixValue(sc, plant.GetPositionsAndVelocities(ctx))
-    system.GetInputPort("fall_state").FixValue(sc, [0.0, 0.0, 0.0, 0.0, 0.0])
+    kinematics = Kinematics(plant)
+    kinematics.update(plant.GetPositionsAndVelocities(ctx))
+    system.GetInputPort("kinematics").FixValue(sc, kinematics)
+    system.GetInputPort("fall_state").FixValue(sc, FALL_STATE.defaults())
     assert system.plan(sc) is None
     assert not system.GetOutputPort("landing_plan").Eval(sc)
     v = system.GetOutputPort("landing_vector").Eval(sc)
     assert v.shape == (18,) and v[0] == -1 and v[9] == -1
 
-    system.GetInputPort("fall_state").FixValue(sc, [1.0, 0.1, 1.0, 0.0, 0.0])
+    system.GetInputPort("fall_state").FixValue(sc, FALL_STATE.pack(detected=1.0, t_d=0.1,
+                                                                   d_f=[1.0, 0.0, 0.0]))
     p = system.plan(sc)
     assert p is not None and p.front
     np.testing.assert_allclose(p.p0_W, [0.09, 0.0, 0.0], atol=1e-9)  # toe line midpoint
@@ -388,5 +402,6 @@ def test_landing_point_search_system():
     v = system.GetOutputPort("landing_vector").Eval(sc)
     np.testing.assert_allclose(v, p.vector())
     # the same plan from plan_landing directly
-    direct = plan_landing(plant, ctx, [floor], X, ws)
+    direct = plan_landing(plant, ctx, [floor], X, ws, foot_points=SOLE_CORNERS,
+                          ground_height=0.0)
     np.testing.assert_allclose(direct.hands["l_hand"].mpip_W, p.hands["l_hand"].mpip_W)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import SCENARIOS
+from fall_diagram.layouts import PREIMPACT_STATUS
 from fall_diagram.scenario import load_scenario
 
 
@@ -82,10 +83,27 @@ def test_reshaping_changes_the_fall():
 
 
 def test_self_collision_pairs_are_kept_apart():
+    """Over the pre-impact stage of the forward fall, every damped pair stays apart (signed
+    distance > 0, SceneGraph at the logged states), and the dampers were needed: some pair
+    came inside their interaction distance."""
     r = forward_push()
-    reshaper = r.fall.controller.reshaper
+    fall = r.fall
+    reshaper = fall.preimpact.reshaper
     assert len(reshaper.pairs) == len(reshaper.config.self_collision_pairs) > 0
-    assert 0.0 < reshaper.min_self_distance < 1.0  # dampers active, no penetration
+    t, x = r.logs["t"], r.logs["state"]
+    start = r.metrics["detection_time_s"]
+    end = min(r.metrics["impact_times_s"].get(h, np.inf) for h in ("r_hand", "l_hand"))
+    context = fall.diagram.CreateDefaultContext()
+    plant_context = fall.plant.GetMyMutableContextFromRoot(context)
+    sg_context = fall.scene_graph.GetMyContextFromRoot(context)
+    smallest = np.inf
+    for k in np.flatnonzero((t >= start) & (t < end))[::10]:
+        fall.plant.SetPositionsAndVelocities(plant_context, x[k])
+        query = fall.scene_graph.get_query_output_port().Eval(sg_context)
+        for a, b in reshaper.pairs:
+            smallest = min(smallest, query.ComputeSignedDistancePairClosestPoints(a, b).distance)
+    assert smallest > 0.0
+    assert smallest < reshaper.qp.config.self_collision_interaction_distance
 
 
 def test_failing_preimpact_qp_holds_references_and_the_fall_goes_on():
@@ -101,8 +119,9 @@ def test_failing_preimpact_qp_holds_references_and_the_fall_goes_on():
     assert m["sim_time_s"] == pytest.approx(0.8)
     assert m["preimpact_qp_failures"] > 10
     pre = r.logs["preimpact_status"]
-    rows = np.flatnonzero(np.diff(np.concatenate([[0.0], pre[:, 0]])) > 0)
-    failed = rows[pre[rows, 2] == 0]
+    ticks = PREIMPACT_STATUS.get(pre, "ticks")
+    rows = np.flatnonzero(np.diff(np.concatenate([[0.0], ticks])) > 0)
+    failed = rows[PREIMPACT_STATUS.get(pre[rows], "success") == 0]
     assert len(failed) == m["preimpact_qp_failures"]
     q_ref = r.logs["q_ref"]
     for k in failed[1:]:

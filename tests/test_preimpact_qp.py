@@ -26,7 +26,7 @@ from fall_diagram.robot import make_parser
 from fall_diagram.tasks import (
     PostureTask,
     RelativeDistanceTask,
-    Surface,
+    Plane,
     SurfacePositionTask,
     VectorOrientationTask,
     vector_orientation_targets,
@@ -42,7 +42,7 @@ TOES = [("r_sole", (0.09, 0.04)), ("r_sole", (0.09, -0.06)),
         ("l_sole", (0.09, 0.06)), ("l_sole", (0.09, -0.04))]
 HEELS = [("r_sole", (-0.09, 0.04)), ("r_sole", (-0.09, -0.06)),
          ("l_sole", (-0.09, 0.06)), ("l_sole", (-0.09, -0.04))]
-FLOOR = Surface.from_point_normal([0, 0, 0], [0, 0, 1])
+FLOOR = Plane.from_point_normal([0, 0, 0], [0, 0, 1])
 LEFT_ARM_UP = dict(L_SHOULDER_P=-0.6)  # hands at different heights (relative distance)
 
 

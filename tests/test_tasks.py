@@ -13,7 +13,7 @@ from fall_diagram.tasks import (
     ComTask,
     PostureTask,
     RelativeDistanceTask,
-    Surface,
+    Plane,
     SurfacePositionTask,
     Task,
     TaskTerm,
@@ -104,7 +104,7 @@ def _set(plant, ctx, q, v):
 
 def _tilted_surface():
     R = RotationMatrix(RollPitchYaw(0.3, -0.2, 0.5)).matrix()
-    return Surface.from_rotation([0.4, -0.1, 0.2], R)
+    return Plane.from_rotation([0.4, -0.1, 0.2], R)
 
 
 # --------------------------------------------------------------------------------------
@@ -120,7 +120,7 @@ def test_vector_orientation_fd(hrp4):
 
 
 def test_relative_distance_fd(hrp4):
-    floor = Surface.from_point_normal([0, 0, 0], [0, 0, 1])
+    floor = Plane.from_point_normal([0, 0, 0], [0, 0, 1])
     task = RelativeDistanceTask("r_hand", [0.01, 0.0, -0.02], floor,
                                 "l_knee", [0.0, 0.03, 0.0], _tilted_surface(),
                                 radius1=0.045, radius2=0.05)
@@ -161,8 +161,8 @@ def test_values_at_default_state(hrp4):
     t = vo.evaluate(hrp4, ctx)
     np.testing.assert_allclose(t.g, [1, -1, 0], atol=1e-12)
     # relative distance: normal distances minus radii
-    floor = Surface.from_point_normal([0, 0, 0], [0, 0, 1])
-    wall = Surface.from_point_normal([1.0, 0, 0], [-1, 0, 0])
+    floor = Plane.from_point_normal([0, 0, 0], [0, 0, 1])
+    wall = Plane.from_point_normal([1.0, 0, 0], [-1, 0, 0])
     rd = RelativeDistanceTask("r_hand", [0, 0, 0], floor, "l_hand", [0, 0, 0], wall,
                               radius1=0.04, radius2=0.0)
     p1 = hrp4.GetFrameByName("r_hand").CalcPoseInWorld(ctx).translation()

@@ -14,7 +14,6 @@ from fall_diagram.campaign import store
 from fall_diagram.campaign.runner import OK, make_task, run_task
 from fall_diagram.campaign.spec import Campaign
 
-
 # results.parquet is rewritten from the run folders this often during a campaign (s).
 RESULTS_EVERY_S = 120.0
 

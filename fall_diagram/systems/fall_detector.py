@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
+from fall_diagram.layouts import FALL_STATE
 from fall_diagram.robot import SOLE_FRAMES, Robot
-
-GRAVITY = 9.81
-# fall_state layout
-DETECTED, T_D, D_F = 0, 1, slice(2, 5)
 
 
 def _convex_hull_2d(points: np.ndarray) -> np.ndarray:
@@ -60,7 +58,7 @@ class FallDetector(LeafSystem):
 
         name: FallDetector
         input_ports:
-        - state
+        - kinematics
         - contact_forces
         output_ports:
         - fall_state
@@ -71,27 +69,26 @@ class FallDetector(LeafSystem):
     than ``tilt_threshold`` from vertical, or (c) the waist's angular speed exceeds
     ``angular_velocity_threshold``, with at least one sole touching (a robot in free fall,
     as in the drop test, is not "losing balance"). Detection latches at t_d.
-    ``fall_state`` = [detected, t_d, d_f (3)]: d_f is eq. (2), the horizontal direction of
-    the projected CoM's displacement since t_d, once it exceeds
+    ``fall_state`` (``layouts.FALL_STATE``) = [detected, t_d, d_f (3)]: d_f is eq. (2), the
+    horizontal direction of the projected CoM's displacement since t_d, once it exceeds
     ``direction_min_displacement``; before, the direction of the capture point from the
-    support polygon's centre.
+    support polygon's centre. ``kinematics`` is ``RobotKinematics``'s snapshot.
     """
 
-    def __init__(self, robot: Robot, config, period: float, floor_height: float = 0.0,
-                 contact_threshold: float = 5.0):
+    def __init__(self, robot: Robot, config, period: float, floor_height: float,
+                 contact_threshold: float):
         super().__init__()
         self._robot = robot
         self._config = config
         self._floor = floor_height
         self._threshold = contact_threshold
-        self._context = robot.plant.CreateDefaultContext()
-        nx = robot.plant.num_positions() + robot.plant.num_velocities()
-        self._state_port = self.DeclareVectorInputPort("state", nx)
+        self._g = float(np.linalg.norm(robot.plant.gravity_field().gravity_vector()))
+        self._kinematics_port = self.DeclareAbstractInputPort("kinematics", Value[object]())
         self._forces_port = self.DeclareVectorInputPort(
             "contact_forces", len(robot.contact_force_names)
         )
-        # [detected, t_d, d_f(3)] then [com_xy at t_d (2)]
-        self._fall_index = self.DeclareDiscreteState(np.array([0, -1, 0, 0, 0], float))
+        self._fall_index = self.DeclareDiscreteState(FALL_STATE.defaults())
+        # the CoM's horizontal position at t_d
         self._com_td_index = self.DeclareDiscreteState(np.zeros(2))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("fall_state", self._fall_index)
@@ -108,14 +105,14 @@ class FallDetector(LeafSystem):
             points += [(X_WS @ s.p_BS)[:2] for s in spheres]
         return _convex_hull_2d(np.array(points)) if points else np.zeros((0, 2))
 
-    def evaluate(self, x: np.ndarray, forces: np.ndarray):
-        """(fallen?, capture point, support polygon, tilt, angular speed) for a state."""
-        plant, ctx, robot = self._robot.plant, self._context, self._robot
-        plant.SetPositionsAndVelocities(ctx, x)
-        com = plant.CalcCenterOfMassPositionInWorld(ctx)
-        comdot = plant.CalcCenterOfMassTranslationalVelocityInWorld(ctx)
+    def evaluate(self, kinematics, forces: np.ndarray):
+        """(fallen?, capture point, support polygon, tilt, angular speed) for a kinematics
+        snapshot (``systems.kinematics.Kinematics``)."""
+        ctx, robot = kinematics.context, self._robot
+        com = kinematics.com()
+        comdot = kinematics.com_velocity()
         z = max(com[2] - self._floor, 0.05)
-        xi = com[:2] + comdot[:2] / np.sqrt(GRAVITY / z)
+        xi = com[:2] + comdot[:2] / np.sqrt(self._g / z)
         polygon = self.support_polygon(ctx, forces)
         R_WT = robot.body("torso").EvalPoseInWorld(ctx).rotation().matrix()
         tilt = float(np.arccos(np.clip(R_WT[2, 2], -1.0, 1.0)))
@@ -133,22 +130,23 @@ class FallDetector(LeafSystem):
             return
         fall = context.get_discrete_state(self._fall_index).get_value().copy()
         com_td = context.get_discrete_state(self._com_td_index).get_value().copy()
-        x = self._state_port.Eval(context)
+        kinematics = self._kinematics_port.Eval(context)
+        if not kinematics.finite:
+            return  # a non-finite state detects nothing (the simulation loop reports it)
         forces = self._forces_port.Eval(context)
-        if fall[DETECTED] < 0.5:
-            fallen, com, xi, polygon, _, _ = self.evaluate(x, forces)
+        d_f = FALL_STATE.slice("d_f")
+        if FALL_STATE.get(fall, "detected") < 0.5:
+            fallen, com, xi, polygon, _, _ = self.evaluate(kinematics, forces)
             if not fallen:
                 return
-            fall[DETECTED], fall[T_D] = 1.0, context.get_time()
+            fall = FALL_STATE.pack(fall, detected=1.0, t_d=context.get_time())
             com_td = com[:2].copy()
             centre = polygon.mean(axis=0) if len(polygon) else com[:2]
             d = xi - centre
-            fall[D_F] = np.r_[d / max(np.linalg.norm(d), 1e-9), 0.0]
+            fall[d_f] = np.r_[d / max(np.linalg.norm(d), 1e-9), 0.0]
         else:
-            self._robot.plant.SetPositionsAndVelocities(self._context, x)
-            com = self._robot.plant.CalcCenterOfMassPositionInWorld(self._context)
-            d = com[:2] - com_td  # eq. (2)
+            d = kinematics.com()[:2] - com_td  # eq. (2)
             if np.linalg.norm(d) > self._config.direction_min_displacement:
-                fall[D_F] = np.r_[d / np.linalg.norm(d), 0.0]
+                fall[d_f] = np.r_[d / np.linalg.norm(d), 0.0]
         discrete_state.get_mutable_vector(self._fall_index).SetFromVector(fall)
         discrete_state.get_mutable_vector(self._com_td_index).SetFromVector(com_td)

@@ -9,16 +9,8 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
-from fall_diagram.landing import (
-    HAND_VECTOR_SIZE,
-    HANDS,
-    ArmWorkspace,
-    LandingPlan,
-    Surface,
-    plan_landing,
-)
-
-FALL_STATE_SIZE = 5  # detected (0/1), detection time t_d, d_f x, y, z
+from fall_diagram.landing import HANDS, ArmWorkspace, LandingPlan, Surface, plan_landing
+from fall_diagram.layouts import FALL_STATE, landing_layout
 
 
 class LandingPointSearch(LeafSystem):
@@ -28,34 +20,38 @@ class LandingPointSearch(LeafSystem):
 
         name: LandingPointSearch
         input_ports:
-        - state
+        - kinematics
         - fall_state
         output_ports:
         - landing_plan
         - landing_vector
 
-    ``state`` is the plant's state vector (nq + nv). ``fall_state`` is (detected (0/1),
-    detection time t_d, d_f x, y, z), d_f the fall direction of eq. (2).
+    ``kinematics`` is ``RobotKinematics``'s snapshot of the plant state. ``fall_state`` is
+    ``layouts.FALL_STATE``: (detected (0/1), detection time t_d, d_f x, y, z), d_f the fall
+    direction of eq. (2).
 
     ``landing_plan`` (abstract) holds a ``fall_diagram.landing.LandingPlan``. Before the
     fall is detected (detected < 0.5), or while d_f has no horizontal part, it holds
     ``LandingPlan.invalid()`` (``valid`` False, falsy): Drake >= 1.5x's nanobind values
     cannot hold None; ``LandingPointSearch.plan(context)`` returns None then.
 
-    ``landing_vector`` (18) is, for r_hand then l_hand (``HAND_VECTOR_FIELDS``): surface
-    index (-1 none), MPIP x y z, BIP x y z, admissible (0/1), front (0/1); NaN points and
-    0 flags when there is no plan. For logging.
+    ``landing_vector`` (18) is ``layouts.landing_layout(HANDS)``: for r_hand then l_hand,
+    surface index (-1 none), MPIP x y z, BIP x y z, admissible (0/1), front (0/1); NaN
+    points and 0 flags when there is no plan. For logging.
 
-    Both outputs are direct feedthrough, recomputed whenever an input changes (Drake caches
-    them otherwise). The calcs are pure functions of the inputs: the plant context they set
-    is a scratch copy owned by this system, not part of its state.
+    With ``period`` None, both outputs are direct feedthrough, recomputed whenever an input
+    changes (Drake caches them otherwise). With a ``period`` (``controller.reshaping.
+    landing_search_period``), the search runs every period and its plan is held in between
+    (abstract state): a consumer that ticks at the same instant reads the plan of the
+    previous search.
 
     Args:
         plant: the finalized plant whose state the ``state`` port carries.
         surfaces: the environment's impact surfaces.
         workspace: the arm polyhedra (``fall_diagram.arm_workspace.load_arm_workspace()``).
         front: force a front (True) or back (False) fall; None: by the torso's heading.
-        model_instance, frame_names, orientation, ground_height: passed to plan_landing.
+        model_instance, frame_names, foot_points (the robot's sole corners,
+            ``Robot.sole_points()``), orientation, ground_height: passed to plan_landing.
     """
 
     def __init__(
@@ -67,62 +63,72 @@ class LandingPointSearch(LeafSystem):
         front: bool | None = None,
         model_instance=None,
         frame_names: dict[str, str] | None = None,
+        foot_points: dict | None = None,
         orientation: str = "fall",
         ground_height: float = 0.0,
+        period: float | None = None,
     ):
         super().__init__()
         self._plant = plant
-        self._plant_context = plant.CreateDefaultContext()
         self._surfaces = list(surfaces)
         self._workspace = workspace
         self._options = {
             "front": front,
             "model_instance": model_instance,
             "frame_names": frame_names,
+            "foot_points": foot_points,
             "orientation": orientation,
             "ground_height": float(ground_height),
         }
-        nx = plant.num_positions() + plant.num_velocities()
-        self._state_port = self.DeclareVectorInputPort("state", nx)
-        self._fall_port = self.DeclareVectorInputPort("fall_state", FALL_STATE_SIZE)
-        self._plan_port = self.DeclareAbstractOutputPort(
-            "landing_plan", lambda: Value[object](LandingPlan.invalid()), self._calc_plan
-        )
+        self._kinematics_port = self.DeclareAbstractInputPort("kinematics", Value[object]())
+        self._fall_port = self.DeclareVectorInputPort("fall_state", FALL_STATE.size)
+        if period is None:  # on demand: the plan at the inputs of each evaluation
+            self._plan_port = self.DeclareAbstractOutputPort(
+                "landing_plan", lambda: Value[object](LandingPlan.invalid()), self._calc_plan
+            )
+        else:  # every period, held in between (the search costs ~2 ms a call)
+            self._plan_index = self.DeclareAbstractState(Value[object](LandingPlan.invalid()))
+            self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update_plan)
+            self._plan_port = self.DeclareStateOutputPort("landing_plan", self._plan_index)
         self._vector_port = self.DeclareVectorOutputPort(
-            "landing_vector", HAND_VECTOR_SIZE * len(HANDS), self._calc_vector
+            "landing_vector", landing_layout(HANDS).size, self._calc_vector
         )
 
     @property
     def surfaces(self) -> list[Surface]:
         return list(self._surfaces)
 
-    def compute_plan(self, x: np.ndarray, fall_state: np.ndarray) -> LandingPlan:
-        """The plan for a plant state and a fall state (what the landing_plan port gives)."""
+    def compute_plan(self, kinematics, fall_state: np.ndarray) -> LandingPlan:
+        """The plan for a kinematics snapshot and a fall state (what landing_plan gives)."""
         fs = np.asarray(fall_state, dtype=float)
-        if not fs[0] >= 0.5:
+        if not FALL_STATE.get(fs, "detected") >= 0.5 or not kinematics.finite:
             return LandingPlan.invalid()
-        d_f = fs[2:5]
+        d_f = FALL_STATE.get(fs, "d_f")
         g = np.asarray(self._plant.gravity_field().gravity_vector(), dtype=float)
         up = -g / np.linalg.norm(g)
         if not np.all(np.isfinite(d_f)) or np.linalg.norm(d_f - np.dot(d_f, up) * up) < 1e-9:
             return LandingPlan.invalid()
-        self._plant.SetPositionsAndVelocities(self._plant_context, np.asarray(x, dtype=float))
         o = self._options
         return plan_landing(
-            self._plant, self._plant_context, self._surfaces, d_f, self._workspace,
+            self._plant, kinematics.context, self._surfaces, d_f, self._workspace,
             front=o["front"], model_instance=o["model_instance"],
-            frame_names=o["frame_names"], orientation=o["orientation"],
-            ground_height=o["ground_height"],
+            frame_names=o["frame_names"], foot_points=o["foot_points"],
+            orientation=o["orientation"], ground_height=o["ground_height"],
         )  # fmt: skip
 
-    def _calc_plan(self, context, output) -> None:
-        x = self._state_port.Eval(context)
+    def _plan_now(self, context) -> LandingPlan:
+        kinematics = self._kinematics_port.Eval(context)
         fs = self._fall_port.Eval(context)
         try:
-            plan = self.compute_plan(x, fs)
+            return self.compute_plan(kinematics, fs)
         except Exception:  # noqa: BLE001 - no plan this tick (e.g. a NaN state): the
-            plan = LandingPlan.invalid()  # reshaping then keeps its orientation task only
-        output.set_value(plan)
+            return LandingPlan.invalid()  # reshaping then keeps its orientation task only
+
+    def _calc_plan(self, context, output) -> None:
+        output.set_value(self._plan_now(context))
+
+    def _update_plan(self, context, state) -> None:
+        state.get_mutable_abstract_state(self._plan_index).set_value(self._plan_now(context))
 
     def _calc_vector(self, context, output) -> None:
         plan = self._plan_port.Eval(context)

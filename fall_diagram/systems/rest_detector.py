@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
 from fall_diagram.layouts import REST_STATE
@@ -18,7 +19,7 @@ class RestDetector(LeafSystem):
 
         name: RestDetector
         input_ports:
-        - state
+        - kinematics
         - impact_times
         output_ports:
         - rest_state
@@ -45,14 +46,9 @@ class RestDetector(LeafSystem):
         super().__init__()
         self._config = config
         self._not_before = float(not_before)
-        plant = robot.plant
-        nq = plant.num_positions()
-        nx = nq + plant.num_velocities()
         q0 = robot.root.floating_positions_start()  # [quaternion wxyz; p_WB]
         self._base_index = np.arange(q0, q0 + 7)
-        self._plant = plant
-        self._plant_context = plant.CreateDefaultContext()
-        self._state_port = self.DeclareVectorInputPort("state", nx)
+        self._kinematics_port = self.DeclareAbstractInputPort("kinematics", Value[object]())
         self._impacts_port = self.DeclareVectorInputPort("impact_times",
                                                          len(robot.impact_bodies))
         self._rest_index = self.DeclareDiscreteState(REST_STATE.defaults())
@@ -65,11 +61,9 @@ class RestDetector(LeafSystem):
         """This system's rest_state (``layouts.REST_STATE``) in its own context."""
         return context.get_discrete_state(self._rest_index).get_value()
 
-    def pose(self, x: np.ndarray) -> np.ndarray:
-        """[waist quaternion, waist position, CoM] of state x."""
-        self._plant.SetPositionsAndVelocities(self._plant_context, x)
-        com = self._plant.CalcCenterOfMassPositionInWorld(self._plant_context)
-        return np.concatenate([x[self._base_index], com])
+    def pose(self, kinematics) -> np.ndarray:
+        """[waist quaternion, waist position, CoM] of a kinematics snapshot."""
+        return np.concatenate([kinematics.x[self._base_index], kinematics.com()])
 
     def stayed(self, start: np.ndarray, now: np.ndarray) -> bool:
         """Whether `now` is within the thresholds of `start` (both from ``pose``)."""
@@ -83,7 +77,7 @@ class RestDetector(LeafSystem):
         t = context.get_time()
         rest = context.get_discrete_state(self._rest_index).get_value().copy()
         start = context.get_discrete_state(self._start_index).get_value()
-        now = self.pose(self._state_port.Eval(context))
+        now = self.pose(self._kinematics_port.Eval(context))
         impacts = float(np.count_nonzero(self._impacts_port.Eval(context) >= 0))
         if t < self._not_before - 1e-9:
             rest[REST["at_rest"]] = 0.0

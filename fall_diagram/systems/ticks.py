@@ -1,0 +1,38 @@
+"""The controllers' tick schedule: every control period, and at the first plant step after a
+new impact (an impact-detection interrupt)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+class TickedController(LeafSystem):
+    """A LeafSystem whose ``tick(context, discrete_state, impact_times)`` runs every
+    ``period`` and, with ``impact_tick_step`` (the plant step), also at the first step after
+    a new impact body touches; the rest of the time its discrete state (and so its outputs)
+    hold. Declares the ``impact_times`` input (``ImpactMonitor``)."""
+
+    def __init__(self, num_impact_bodies: int, period: float,
+                 impact_tick_step: float | None = None):
+        super().__init__()
+        self.period = float(period)
+        self.impact_times_port = self.DeclareVectorInputPort("impact_times", num_impact_bodies)
+        # number of impact bodies seen at the last tick, to detect a new impact
+        self._seen_index = self.DeclareDiscreteState(np.zeros(1))
+        self._step = impact_tick_step if impact_tick_step else self.period
+        self._ticks_per_period = int(round(self.period / self._step))
+        self.DeclarePeriodicDiscreteUpdateEvent(self._step, 0.0, self._maybe_tick)
+
+    def tick(self, context, discrete_state, impact_times: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _maybe_tick(self, context, discrete_state) -> None:
+        impact_times = self.impact_times_port.Eval(context)
+        n_touched = float(np.count_nonzero(impact_times >= 0))
+        n_seen = context.get_discrete_state(self._seen_index).get_value()[0]
+        step_number = int(round(context.get_time() / self._step))
+        if step_number % self._ticks_per_period != 0 and n_touched == n_seen:
+            return  # not a control tick: hold
+        discrete_state.get_mutable_vector(self._seen_index).SetFromVector([n_touched])
+        self.tick(context, discrete_state, impact_times)

@@ -75,7 +75,6 @@ class PreImpactSolution:
     lambda_: Optional[np.ndarray] = None  # (Nc*Ng,) friction-cone coefficients, N
     contact_forces_W: Optional[np.ndarray] = None  # (Nc, 3) force on the robot per point
     cost: float = math.nan  # optimal cost, including the constant term
-    task_costs: dict = dataclasses.field(default_factory=dict)  # name -> weighted cost
     task_terms: dict = dataclasses.field(default_factory=dict)  # name -> TaskTerm
     qdd_lower: Optional[np.ndarray] = None  # (nv,) acceleration bounds used this tick
     qdd_upper: Optional[np.ndarray] = None
@@ -93,6 +92,13 @@ class PreImpactSolution:
     # True when the first attempt failed and this solution ignores the joint position /
     # velocity limits and the self-collision dampers (config.relax_limits_on_failure)
     limits_relaxed: bool = False
+    # the tasks of the tick, for task_costs() (name, task, term)
+    used_tasks: list = dataclasses.field(default_factory=list, repr=False)
+
+    def task_costs(self) -> dict:
+        """name -> the weighted cost of each task at this solution (for diagnostics: not
+        computed in the control loop)."""
+        return {name: task.cost(term, self.qdd) for name, task, term in self.used_tasks}
 
 
 def geometry_pairs_by_name(inspector, pairs: Sequence[tuple]) -> list:
@@ -458,12 +464,11 @@ class PreImpactQp:
         else:
             act_v = self.actuators.act_v
             tau = H[act_v] @ qdd + C[act_v] - JtG[act_v] @ lam
-        task_costs = {name: task.cost(term, qdd) for name, task, term in used}
         sol = PreImpactSolution(
             success=True, status=status, qdd=qdd, tau=tau, lambda_=lam,
             contact_forces_W=prog.contacts.forces(lam),
             cost=0.5 * float(xs @ (prog.Q @ xs)) + float(prog.bq @ xs) + prog.c0,
-            task_costs=task_costs, task_terms={name: term for name, _, term in used},
+            task_terms={name: term for name, _, term in used}, used_tasks=used,
             limits_relaxed=relaxed, **common)
         sol.total_time = time.perf_counter() - t0
         return sol

@@ -236,21 +236,26 @@ class SelfCollisionDampers:
             self._geometry[gid] = g
         return g
 
-    def distance_terms(self, ctx, query_object, pairs: Sequence[tuple]):
+    def distance_terms(self, ctx, query_object, pairs: Sequence[tuple],
+                       within: float = np.inf):
         """(d, J_d, Jdot_v_d) of robot geometry pairs [(GeometryId A, GeometryId B)].
 
         d: (np,) signed distances (SceneGraph, unfiltered); J_d: (np, nv), d_dot = J_d v,
         the witness-point Jacobians along the witness normal n (from B toward A):
         J_d = n^T (J_Ca - J_Cb) with the witness points Ca, Cb fixed in their bodies;
-        Jdot_v_d = n . (a_vp,Ca - a_vp,Cb) (the rotation of n is neglected)."""
+        Jdot_v_d = n . (a_vp,Ca - a_vp,Cb) (the rotation of n is neglected). Pairs farther
+        apart than `within` get NaN rows of J_d and Jdot_v_d (not computed)."""
         plant = self.plant
         W = plant.world_frame()
         inspector = query_object.inspector()
         d = np.empty(len(pairs))
-        J = np.empty((len(pairs), plant.num_velocities()))
-        b = np.empty(len(pairs))
+        J = np.full((len(pairs), plant.num_velocities()), np.nan)
+        b = np.full(len(pairs), np.nan)
         for i, (ga, gb) in enumerate(pairs):
             sdp = query_object.ComputeSignedDistancePairClosestPoints(ga, gb)
+            d[i] = float(sdp.distance)
+            if not d[i] < within:
+                continue
             n = np.asarray(sdp.nhat_BA_W, dtype=float).reshape(3)
             if sdp.id_A == ga:
                 p_a, p_b = sdp.p_ACa, sdp.p_BCb
@@ -265,7 +270,6 @@ class SelfCollisionDampers:
             Jb = plant.CalcJacobianTranslationalVelocity(ctx, KV, fb, pb, W, W)
             ba = plant.CalcBiasTranslationalAcceleration(ctx, KV, fa, pa, W, W).reshape(3)
             bb = plant.CalcBiasTranslationalAcceleration(ctx, KV, fb, pb, W, W).reshape(3)
-            d[i] = float(sdp.distance)
             J[i] = n @ (Ja - Jb)
             b[i] = float(n @ (ba - bb))
         return d, J, b
@@ -277,22 +281,23 @@ class SelfCollisionDampers:
         cfg = self.config
         di = cfg.self_collision_interaction_distance
         ds = cfg.self_collision_safety_distance
-        d, Jd, bd = self.distance_terms(ctx, query_object, pairs)
-        ddot = Jd @ v
+        # only the pairs inside the interaction distance get rows (and Jacobians)
+        d, Jd, bd = self.distance_terms(ctx, query_object, pairs, within=di)
         A = np.zeros_like(Jd)
         lo = np.full(len(pairs), -np.inf)
         for i in range(len(pairs)):
             if not (d[i] < di and np.isfinite(Jd[i]).all()):
                 xi[i] = np.nan
                 continue
+            ddot_i = float(Jd[i] @ v)
             if cfg.self_collision_damping is not None:
                 xi_i = cfg.self_collision_damping
             else:
                 if np.isnan(xi[i]):  # entering the interaction zone
                     gap = d[i] - ds
                     xi[i] = cfg.self_collision_damping_offset + (
-                        max(0.0, -ddot[i]) * (di - ds) / gap if gap > 1e-6 else 0.0)
+                        max(0.0, -ddot_i) * (di - ds) / gap if gap > 1e-6 else 0.0)
                 xi_i = xi[i]
             A[i] = Jd[i]
-            lo[i] = (-xi_i * (d[i] - ds) / (di - ds) - ddot[i]) / self.dT - bd[i]
+            lo[i] = (-xi_i * (d[i] - ds) / (di - ds) - ddot_i) / self.dT - bd[i]
         return A, lo, d

@@ -60,8 +60,9 @@ class ImpactMonitor(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("impact_times", self._times_index)
         self.DeclareStateOutputPort("q_frozen", self._frozen_index)
-        self.DeclareVectorOutputPort("contact_forces", len(robot.contact_force_names),
-                                     self._calc_forces)
+        self._forces_port = self.DeclareVectorOutputPort(
+            "contact_forces", len(robot.contact_force_names), self._calc_forces,
+            prerequisites_of_calc={self.input_port_ticket(self._contact_port.get_index())})
         self._robot_bodies = set(int(b) for b in robot.plant.GetBodyIndices(robot.model_instance))
         self._motors_of_body = [
             np.array([robot.motor(m) for m in spec.motors], dtype=int)
@@ -111,7 +112,7 @@ class ImpactMonitor(LeafSystem):
         frozen = context.get_discrete_state(self._frozen_index).get_value().copy()
         first = context.get_discrete_state(self._first_update_index).get_value()[0] > 0
         last_q = q if first else context.get_discrete_state(self._last_q_index).get_value()
-        forces = self.normal_forces(self._contact_port.Eval(context))
+        forces = self._forces_port.Eval(context)  # the cached output of this step
         touching = forces[: len(times)] > self._threshold
         free_since = context.get_discrete_state(self._free_since_index).get_value().copy()
         if first:

@@ -1,12 +1,13 @@
 """The HTML recording: written headlessly, self-contained, with the animation; rendered."""
 
 import base64
+import os
 import shutil
+import signal
 import subprocess
 import tempfile
 
 import pytest
-
 from conftest import drop_scenario
 
 
@@ -47,25 +48,51 @@ def test_html_is_self_contained_with_animation(recorded):
     assert 'src="http' not in html
 
 
-def test_html_renders_in_headless_chromium(recorded, tmp_path):
-    """Renders the recording with WebGL (SwiftShader) and checks the image is not blank."""
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    if chromium is None:
-        pytest.skip("chromium is not installed (Debian package 'chromium'); render not checked")
-    out, _ = recorded
-    shot = tmp_path / "shot.png"
+def _screenshot(chromium: str, url: str, shot, wait_ms: int, timeout_s: float) -> str:
+    """One headless Chromium screenshot; returns the tail of its stderr.
+
+    The page is given `wait_ms` of wall-clock time (``--timeout``) rather than a virtual-time
+    budget: in CI, ``--virtual-time-budget`` once never expired and hung the test for 120 s.
+    The whole process group is killed if Chromium outlives `timeout_s`.
+    """
     cmd = [
         chromium, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
         "--use-angle=swiftshader", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        f"--user-data-dir={tempfile.mkdtemp()}", "--window-size=800,600",
-        "--virtual-time-budget=8000", f"--screenshot={shot}",
-        (out / "recording.html").resolve().as_uri(),
+        "--disable-dev-shm-usage", f"--user-data-dir={tempfile.mkdtemp()}",
+        "--window-size=800,600", f"--timeout={wait_ms}", f"--screenshot={shot}", url,
     ]
-    subprocess.run(cmd, capture_output=True, timeout=120)
-    assert shot.is_file()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        _, err = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        _, err = proc.communicate()
+        return f"timed out after {timeout_s} s; " + err.decode(errors="replace")[-600:]
+    return err.decode(errors="replace")[-600:]
+
+
+def test_html_renders_in_headless_chromium(recorded, tmp_path):
+    """Renders the recording with WebGL (SwiftShader) and checks the robot is drawn."""
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("chromium is not installed (Debian package 'chromium'); render not checked")
+    out, _ = recorded
+    url = (out / "recording.html").resolve().as_uri()
+    shot = tmp_path / "shot.png"
+    log = ""
+    for attempt in range(2):  # one retry: a cold Chromium start on a loaded CI machine is slow
+        log = _screenshot(chromium, url, shot, wait_ms=6000 + 6000 * attempt, timeout_s=90)
+        if shot.is_file():
+            break
+    assert shot.is_file(), f"chromium wrote no screenshot: {log}"
     from PIL import Image
 
     image = Image.open(shot).convert("RGB")
     colors = image.getcolors(maxcolors=1 << 20)
     assert colors is not None and len(colors) > 50, "screenshot looks blank"
+    # the robot's white and blue links are drawn: strongly blue pixels exist (the background
+    # and the floor are grey)
+    blue = sum(n for n, (r, g, b) in colors if b > 150 and b > r + 60 and b > g + 30)
+    assert blue > 30, f"no robot in the screenshot (blue pixels: {blue})"

@@ -1,13 +1,16 @@
 """Where a control tick goes: both QPs' tick breakdown and the real-time factor per scenario.
 
     python benchmarks/bench_ticks.py [--runs 3] [--method adaptive] [--scenarios a,b]
+    python benchmarks/bench_ticks.py --baseline /path/to/another/checkout   # both, and ratios
 
 For every scenario file in scenarios/ (recording off, one process, one core), runs the
 method `--runs` times round-robin and reports the median real-time factor, and, from the
 last run, the median and p99 of the gain QP's and the pre-impact QP's tick parts (ms):
 dynamics terms, everything before the solver call (dynamics + coefficient updates), the
 solver call, and the whole tick. Numbers go to docs/performance.md; compare within one
-invocation only (the machine is noisy).
+invocation only (the machine is noisy). With --baseline, the same runs of another checkout
+of the project (its own fall_diagram, through PYTHONPATH) alternate with this one's, and a
+last table gives this checkout's real-time factor over the baseline's.
 """
 
 from __future__ import annotations
@@ -53,12 +56,60 @@ def stats(values) -> str:
     return f"{np.median(v):.3f} | {np.percentile(v, 99):.3f}"
 
 
+def rtf_of(src: str | None, scenarios: str, method: str) -> dict:
+    """{scenario: real-time factor} of one run of every scenario with the checkout `src`
+    (None: this one), in a fresh process."""
+    import json
+    import os
+    import subprocess
+
+    env = dict(os.environ)
+    if src:
+        env["PYTHONPATH"] = src
+    code = (
+        "import json, sys; from pathlib import Path\n"
+        "from fall_diagram.scenario import load_scenario, scenario_names\n"
+        "from fall_diagram.simulate import run\n"
+        f"names = {scenarios!r}.split(',') if {scenarios!r} else None\n"
+        "out = {}\n"
+        f"for f in sorted(Path({str(REPO / 'scenarios')!r}).glob('*.yaml')):\n"
+        "    for n in scenario_names(f):\n"
+        "        if names and n not in names: continue\n"
+        f"        m = run(load_scenario(f, n), {method!r}, record=False).metrics\n"
+        "        out[n] = m['realtime_factor']\n"
+        "print(json.dumps(out))\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, cwd="/")
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stderr[-2000:])
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def compare(baseline: str, runs: int, scenarios: str, method: str) -> None:
+    mine, theirs = {}, {}
+    for _ in range(runs):  # alternate, so that the machine's drift hits both alike
+        for src, store in ((None, mine), (baseline, theirs)):
+            for name, rtf in rtf_of(src, scenarios, method).items():
+                store.setdefault(name, []).append(rtf)
+    print(f"\nReal-time factor, this checkout against {baseline} ({runs} alternating runs, "
+          f"medians):\n")
+    print("| scenario | baseline | this | ratio |")
+    print("|---|---|---|---|")
+    for name in mine:
+        a, b = statistics.median(theirs[name]), statistics.median(mine[name])
+        print(f"| {name} | {a:.2f} | {b:.2f} | {b / a:.2f} |")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=3)
     p.add_argument("--method", default="adaptive")
     p.add_argument("--scenarios", default="", help="comma-separated scenario names")
+    p.add_argument("--baseline", help="another checkout of the project to compare with")
     args = p.parse_args()
+    if args.baseline:
+        compare(args.baseline, args.runs, args.scenarios, args.method)
+        return
     cases = []
     for f in sorted((REPO / "scenarios").glob("*.yaml")):
         for name in scenario_names(f):

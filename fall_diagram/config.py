@@ -61,18 +61,28 @@ class GainQpConfig(QpSolverConfig):
     posture_kp: float = 100.0
     # Damping kv of the posture task (1/s); None means 2 sqrt(posture_kp).
     posture_kv: Optional[float] = None
-    # Weight of the CoM set-point task (active only when solve() gets a com_target).
-    com_weight: float = 1.0
+    # Weight of the CoM set-point task (active only when solve() gets a com_target); the
+    # fall suite's drops: 10 and 50 keep the CoM over the feet through the impact, the
+    # earlier 1 and 10 let the robot tip (docs/reproduction.md, "stance").
+    com_weight: float = 10.0
     # Stiffness of the CoM task (1/s^2).
-    com_kp: float = 10.0
+    com_kp: float = 50.0
     # Damping of the CoM task (1/s); None means 2 sqrt(com_kp).
     com_kv: Optional[float] = None
     # w_lambda: regularisation of the friction-cone coefficients (1/N^2).
     lambda_weight: float = 1e-6
     # w_G: regularisation of the gains, w_G (||K||^2 + ||B||^2) (SI gains).
     gain_weight: float = 1e-6
-    # w_r: weight of ||K - K_prev||^2 + ||B - B_prev||^2 (previous successful tick); 0 = off.
+    # w_r: weight of ||(K - K_prev) / K_max||^2 + ||(B - B_prev) / B_max||^2 (previous
+    # successful tick; each gain over its upper bound, or over k_scale, b_scale when
+    # unbounded); 0 = off. Where e and edot are small the torque says little about K and B:
+    # the term then holds them (beyond the paper).
     gain_rate_weight: float = 0.0
+    # Rows that keep the PD torque within the limits at the end of the hold too: with the
+    # errors predicted one hold ahead, e + edot T and edot - qdd_prev T (qdd_prev: the
+    # previous tick's accelerations), K e_T + B edot_T inside the torque box (beyond the
+    # paper: the gains are held between ticks while e and edot move).
+    hold_torque_rows: bool = False
     # vbar of eq. (11): bound on the contact-point velocity after one control period (m/s);
     # keep it below g * controller.control_period (0.049 m/s at 5 ms) or the QP may let the
     # robot fall through
@@ -373,6 +383,56 @@ class ZeroConfig:
 
 
 @dc.dataclass
+class StanceConfig:
+    # After a feet-first landing (only soles have touched, and nothing of the trunk), once
+    # the impact is absorbed, a balance controller takes the whole body: a whole-body QP
+    # (the pre-impact QP's formulation) with the CoM over the support, the torso upright
+    # and a light posture task, realised by the stiff PD as in the pre-impact stage. The
+    # paper leaves what follows the absorption open (docs/method.md, "Phases").
+    enabled: bool = True
+    # "balance": the balance QP below; "stiffen": the stiff PD from the posture at the
+    # stance's start back to the posture frozen at the impact, along a smooth (minimum
+    # jerk) path of `return_time`, without a QP.
+    mode: str = "balance"
+    # Duration of the "stiffen" return (s).
+    return_time: float = 1.0
+    # The stance starts this long after the first impact (s): the gain QP has the impact's
+    # transient (the 10 ms in which the IMU and contact-force peaks happen), the balance QP
+    # the rest of the absorption and the stance. The fall suite's drops measured 20 ms
+    # against waiting for the CoM to stop descending (docs/reproduction.md, "stance").
+    absorb_time: float = 0.02
+    # ... and, when set, not before the CoM has stopped descending: its vertical velocity
+    # above this (m/s) for `absorbed_hold` (s). null: the time alone.
+    absorbed_com_velocity: Optional[float] = None
+    absorbed_hold: float = 0.03
+    # Horizontal CoM: a capture-point law (tasks.CapturePointTask) that drives the capture
+    # point to the centre of both soles at the rate capture_point_gain * omega (omega =
+    # sqrt(g / CoM height), about 3.5 /s), with its ZMP kept zmp_margin (m) inside the
+    # loaded soles' polygon. Vertical CoM: held at its height when the stance starts
+    # (stiffness com_height_kp, 1/s^2, damping 2 sqrt(kp)). One weight for both.
+    capture_point_gain: float = 1.0
+    zmp_margin: float = 0.015
+    com_height_kp: float = 30.0
+    com_weight: float = 10.0
+    # Torso upright (vector orientation task on the torso's z axis).
+    torso_kp: float = 50.0
+    torso_weight: float = 10.0
+    # Posture task towards the posture frozen at the impact (q_init for joints that did
+    # not impact).
+    posture_kp: float = 10.0
+    posture_weight: float = 0.1
+    # A sole in the air (a landing on one foot) comes down flat onto the floor.
+    foot_kp: float = 100.0
+    foot_weight: float = 10.0
+    # With no sole loaded (a landing that bounced), the QP without contacts brings the
+    # posture back to the one frozen at the impact, the torso up and both soles flat.
+    airborne_posture_kp: float = 100.0
+    airborne_posture_weight: float = 1.0
+    # The stance QP (the pre-impact QP's options; it runs at controller.control_period).
+    qp: PreImpactQpConfig = dc.field(default_factory=PreImpactQpConfig)
+
+
+@dc.dataclass
 class AdaptiveConfig:
     # Adaptive gains never exceed this fraction of each joint's stiff Kp (the paper relaxes
     # the default high gains; above them the held gain over-reacts between ticks).
@@ -383,9 +443,24 @@ class AdaptiveConfig:
     # The QP's CoM task (paper eq. 14): CoM over the touching bodies' centre, damped
     # vertically; off: posture task only.
     com_task: bool = True
+    # The QP runs at every plant step for this long after each impact (s), the control
+    # period otherwise: the first milliseconds of an impact change e and edot faster than
+    # a held gain can follow (beyond the paper); 0 = off.
+    impact_window: float = 0.0
+    # Motors that keep the stiff gains after an impact although their chain is selected
+    # (beyond the paper). A sole's ankle joints carry the moment with which the floor
+    # rights the body when a foot lands on an edge: compliant, they let the body keep
+    # rotating while the foot slaps flat (docs/method.md, "Phases").
+    stiff_motors: list[str] = dc.field(default_factory=list)
+    # A torso-upright task in the QP (vector orientation of the torso's z axis; beyond the
+    # paper): weight 0 = off.
+    torso_weight: float = 10.0
+    torso_kp: float = 50.0
     # The adaptive-gains QP (paper eqs. 10-15, docs/gain_qp.md); it runs at
     # controller.control_period.
     qp: GainQpConfig = dc.field(default_factory=GainQpConfig)
+    # What follows the absorption of a feet-first landing (beyond the paper).
+    stance: StanceConfig = dc.field(default_factory=StanceConfig)
 
 
 @dc.dataclass

@@ -32,7 +32,7 @@ from fall_diagram.robot import IMU_BODY, IMU_OFFSET, SOLE_FRAMES, Robot, default
 from fall_diagram.scenario import Scenario, ScenarioError, resolve_path
 from fall_diagram.systems.adaptive_controller import AdaptiveGains
 from fall_diagram.systems.fall_detector import FallDetector
-from fall_diagram.systems.gain_controllers import BaselineGains, GainController, ReferenceSelector
+from fall_diagram.systems.gain_controllers import BaselineGains, CommandSelector, GainController
 from fall_diagram.systems.impact_monitor import ImpactMonitor
 from fall_diagram.systems.kinematics import RobotKinematics
 from fall_diagram.systems.landing_search import LandingPointSearch
@@ -40,6 +40,7 @@ from fall_diagram.systems.pd_actuator import PdActuator
 from fall_diagram.systems.preimpact import PreImpactController
 from fall_diagram.systems.pushes import Pushes
 from fall_diagram.systems.rest_detector import RestDetector
+from fall_diagram.systems.stance import StanceController
 
 
 @dc.dataclass
@@ -61,6 +62,7 @@ class FallDiagram:
     detector: FallDetector | None = None
     rest: RestDetector | None = None
     preimpact: PreImpactController | None = None  # the pre-impact stage (paper IV-C)
+    stance: StanceController | None = None  # adaptive: standing after a landing
     meshcat: Meshcat | None = None
     visualizer: MeshcatVisualizer | None = None
 
@@ -237,7 +239,8 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
         b_max = a.b_max_stability_ratio * 2.0 * drive_inertia / scenario.plant.time_step
         return AdaptiveGains(robot, kp, kd, a.qp, c.control_period, step,
                              c.impact_force_threshold, a.k_max_stiff_ratio * kp, b_max,
-                             a.com_task)
+                             a.com_task, a.torso_weight, a.torso_kp, a.impact_window,
+                             a.stiff_motors)
     raise ScenarioError(f"unknown method '{method}'")
 
 
@@ -318,23 +321,45 @@ def MakeFallDiagram(
         v_nominal = builder.AddNamedSystem(
             "v_init", ConstantVectorSource(np.zeros(robot.nu))).get_output_port()
 
-    # the post-impact stage (paper V): the frozen references and the method's gains
-    selector = builder.AddNamedSystem("references", ReferenceSelector(robot.nu))
-    builder.Connect(q_nominal, selector.GetInputPort("q_nominal"))
-    builder.Connect(v_nominal, selector.GetInputPort("v_nominal"))
-    builder.Connect(monitor.GetOutputPort("q_frozen"), selector.GetInputPort("q_frozen"))
+    # the post-impact stage (paper V): the method's gains; for adaptive, after a feet-first
+    # landing, the stance controller (beyond the paper)
     gains = builder.AddNamedSystem("gains", _make_gains(robot, scenario, method))
     builder.Connect(monitor.GetOutputPort("impact_times"), gains.GetInputPort("impact_times"))
+    stance = None
+    if isinstance(gains, AdaptiveGains) and c.adaptive.stance.enabled:
+        stance = builder.AddNamedSystem("stance", StanceController(
+            robot, c.adaptive.stance, q_init, kp_stiff, kd_stiff, c.control_period, step,
+            c.impact_force_threshold, scenario.environment.floor_height))
+        builder.Connect(monitor.GetOutputPort("impact_times"), stance.GetInputPort("impact_times"))
+        builder.Connect(kin, stance.GetInputPort("kinematics"))
+        builder.Connect(monitor.GetOutputPort("contact_forces"),
+                        stance.GetInputPort("contact_forces"))
+        builder.Connect(monitor.GetOutputPort("q_frozen"), stance.GetInputPort("q_frozen"))
+        stance_mask = stance.GetOutputPort("stance")
+    else:
+        stance_mask = builder.AddNamedSystem(
+            "no_stance", ConstantVectorSource(np.zeros(robot.nu))).get_output_port()
     if isinstance(gains, AdaptiveGains):
         builder.Connect(kin, gains.GetInputPort("kinematics"))
         builder.Connect(monitor.GetOutputPort("q_frozen"), gains.GetInputPort("q_frozen"))
         builder.Connect(monitor.GetOutputPort("contact_forces"), gains.GetInputPort("contact_forces"))
         builder.Connect(q_nominal, gains.GetInputPort("q_nominal"))
         builder.Connect(v_nominal, gains.GetInputPort("v_nominal"))
-    for name in ("q_ref", "v_ref"):
+        builder.Connect(stance_mask, gains.GetInputPort("stance"))
+    # the PD's command: frozen or nominal references, the method's gains, the stance's
+    selector = builder.AddNamedSystem("command", CommandSelector(
+        robot.nu, *((kp_stiff, kd_stiff) if stance is not None else ())))
+    builder.Connect(q_nominal, selector.GetInputPort("q_nominal"))
+    builder.Connect(v_nominal, selector.GetInputPort("v_nominal"))
+    builder.Connect(monitor.GetOutputPort("q_frozen"), selector.GetInputPort("q_frozen"))
+    builder.Connect(gains.GetOutputPort("kp"), selector.GetInputPort("kp_method"))
+    builder.Connect(gains.GetOutputPort("kd"), selector.GetInputPort("kd_method"))
+    if stance is not None:
+        builder.Connect(stance.GetOutputPort("q_stance"), selector.GetInputPort("q_override"))
+        builder.Connect(stance.GetOutputPort("v_stance"), selector.GetInputPort("v_override"))
+        builder.Connect(stance_mask, selector.GetInputPort("override"))
+    for name in ("q_ref", "v_ref", "kp", "kd"):
         builder.Connect(selector.GetOutputPort(name), pd.GetInputPort(name))
-    for name in ("kp", "kd"):
-        builder.Connect(gains.GetOutputPort(name), pd.GetInputPort(name))
     builder.Connect(pd.GetOutputPort("actuation"), plant.get_actuation_input_port(model_instance))
     if scenario.pushes:
         try:
@@ -377,8 +402,8 @@ def MakeFallDiagram(
     log("imu", imu.get_measurement_output_port())
     log("tau_unclipped", pd.GetOutputPort("tau_unclipped"))
     log("actuation", pd.GetOutputPort("actuation"))
-    log("kp", gains.GetOutputPort("kp"))
-    log("kd", gains.GetOutputPort("kd"))
+    log("kp", selector.GetOutputPort("kp"))
+    log("kd", selector.GetOutputPort("kd"))
     log("q_ref", selector.GetOutputPort("q_ref"))
     log("contact_forces", monitor.GetOutputPort("contact_forces"))
     log("impact_times", monitor.GetOutputPort("impact_times"))
@@ -394,6 +419,10 @@ def MakeFallDiagram(
         sink = LogVectorOutput(preimpact.GetOutputPort("preimpact_status"), builder, dt)
         sink.set_name("log_preimpact_status")
         loggers["preimpact_status"] = sink
+    if stance is not None:
+        sink = LogVectorOutput(stance.GetOutputPort("stance_status"), builder, dt)
+        sink.set_name("log_stance_status")
+        loggers["stance_status"] = sink
     if isinstance(gains, AdaptiveGains):
         # at the plant step: impact-triggered ticks fall between control periods
         sink = LogVectorOutput(gains.GetOutputPort("qp_status"), builder, dt)
@@ -411,6 +440,6 @@ def MakeFallDiagram(
     return FallDiagram(
         diagram=diagram, plant=plant, scene_graph=scene_graph, robot=robot, gains=gains,
         monitor=monitor, pd=pd, loggers=loggers, scenario=scenario, method=method, x0=x0,
-        surfaces=surfaces, detector=detector, rest=rest, preimpact=preimpact,
+        surfaces=surfaces, detector=detector, rest=rest, preimpact=preimpact, stance=stance,
         meshcat=meshcat, visualizer=visualizer,
     )

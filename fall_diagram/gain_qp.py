@@ -131,7 +131,8 @@ class _Program(QpProgram):
              ("t", nNS if reduced else 0), ("slack", slack)],
             [] if reduced else [("floating", nF), ("selected", nS)],
             [("ns", 0 if reduced else nNS), ("tau_S", nS), ("cv", ncv),
-             ("qdd_box", nv if reduced and o._qdd_box else 0), ("overdamping", od)],
+             ("qdd_box", nv if reduced and o._qdd_box else 0), ("overdamping", od),
+             ("tau_hold", nS if cfg.hold_torque_rows else 0)],
             build_id)
         sK, sB = cfg.k_scale, cfg.b_scale
         iS = np.arange(nS)
@@ -140,6 +141,10 @@ class _Program(QpProgram):
         self.k_cols, self.b_cols = ik.start + iS, ib.start + iS
         self.lb[self.ineq("tau_S")] = o.tau_lo_S
         self.ub[self.ineq("tau_S")] = o.tau_hi_S
+        self.hold_rows = self.ineq("tau_hold").start + iS
+        if cfg.hold_torque_rows:
+            self.lb[self.ineq("tau_hold")] = o.tau_lo_S
+            self.ub[self.ineq("tau_hold")] = o.tau_hi_S
         if od:  # b_scale b - c k_scale k >= 0
             r = self.ineq("overdamping").start + iS
             self.A[r, self.k_cols] = -cfg.overdamping_ratio * sK
@@ -237,6 +242,9 @@ class GainQp:
                 if given.shape != (self.nS,) or np.any(given < 0):
                     raise ValueError(f"GainQp: {name} needs {self.nS} values >= 0")
                 np.minimum(bound, given, out=bound)
+        # the gain-rate term measures each gain over its upper bound (or over the scaling)
+        self.k_norm = np.where(np.isfinite(self.k_max_S), self.k_max_S, cfg.k_scale)
+        self.b_norm = np.where(np.isfinite(self.b_max_S), self.b_max_S, cfg.b_scale)
         self.tau_lo_S, self.tau_hi_S = -a.effort[self.act_S], a.effort[self.act_S]
         self.tau_lo_NS, self.tau_hi_NS = -a.effort[self.act_NS], a.effort[self.act_NS]
         self.effort_NS = a.effort[self.act_NS]
@@ -291,14 +299,18 @@ class GainQp:
         return sol
 
     def solve(self, plant_context, contact_points, q_ref, v_ref, q_posture,
-              com_target=None, gains_prev=None) -> GainQpSolution:
+              com_target=None, gains_prev=None, tasks=(), hold=None) -> GainQpSolution:
         """One control tick at the state stored in plant_context.
 
         contact_points: sequence of ContactPoint. q_ref, v_ref, q_posture: per actuator
         (plant actuator order); e = q_ref - q, edot = v_ref - v on the actuated joints.
         com_target: world CoM set-point (3,), or None for no CoM task. gains_prev: (K, B)
         of the previous tick for the gain-rate term (a controller passes its own state);
-        None: this object's last successful solve. Never raises.
+        None: this object's last successful solve. tasks: more set-point tasks
+        (fall_diagram.tasks) in the cost, beside the posture and CoM ones. hold: (T,
+        qdd_prev per actuator) for the rows of config.hold_torque_rows: the torque at the
+        end of a hold of T s, the accelerations qdd_prev predicting edot's change (None:
+        those rows are off this tick). Never raises.
         """
         t0 = time.perf_counter()
         self.num_ticks += 1
@@ -307,11 +319,12 @@ class GainQp:
                 self.K_prev = np.asarray(gains_prev[0], dtype=float).reshape(self.nS)
                 self.B_prev = np.asarray(gains_prev[1], dtype=float).reshape(self.nS)
             return self._solve(plant_context, contact_points, q_ref, v_ref, q_posture,
-                               com_target, t0)
+                               com_target, t0, tasks, hold)
         except Exception as exc:  # noqa: BLE001 - the caller keeps its last gains
             return self._fail(f"exception: {type(exc).__name__}: {exc}", t0)
 
-    def _solve(self, ctx, contact_points, q_ref, v_ref, q_posture, com_target, t0):
+    def _solve(self, ctx, contact_points, q_ref, v_ref, q_posture, com_target, t0,
+               extra_tasks=(), hold=None):
         cfg = self.config
         plant = self.plant
         na = self.na
@@ -356,7 +369,10 @@ class GainQp:
         if com is not None and cfg.com_weight > 0:
             self.com.set_target(com)
             tasks.append(self.com)
-        terms, _ = task_terms(tasks, plant, ctx, "GainQp")
+        try:
+            terms, _ = task_terms([*tasks, *extra_tasks], plant, ctx, "GainQp")
+        except ValueError as exc:
+            return self._fail(str(exc), t0)
         t_dyn1 = time.perf_counter()
 
         # ---------------- coefficient updates
@@ -368,6 +384,8 @@ class GainQp:
         ekS, ebS = eS * cfg.k_scale, edS * cfg.b_scale
         prog.A[prog.tau_rows, prog.k_cols] = ekS
         prog.A[prog.tau_rows, prog.b_cols] = ebS
+        if cfg.hold_torque_rows:
+            self._hold_rows(prog, hold, eS, edS)
         prog.Q[:] = 0.0
         prog.bq[:] = 0.0
         prog.c0 = 0.0
@@ -449,18 +467,37 @@ class GainQp:
             prog.lb[box] = prog.lb0[box] - m0
             prog.ub[box] = prog.ub0[box] - m0
 
+    def _hold_rows(self, prog, hold, eS, edS) -> None:
+        """K e_T + B edot_T in the torque box, e_T = e + edot T, edot_T = edot - qdd_prev T
+        (the held gains' torque at the end of the hold); off (free rows) without `hold`."""
+        cfg = self.config
+        rows = prog.hold_rows
+        if hold is None:
+            prog.A[rows, prog.k_cols] = 0.0
+            prog.A[rows, prog.b_cols] = 0.0
+            return
+        T, qdd_prev = hold
+        qdd_S = np.asarray(qdd_prev, dtype=float).reshape(self.na)[self.act_S]
+        eT = eS + edS * T
+        edT = edS - qdd_S * T
+        prog.A[rows, prog.k_cols] = eT * cfg.k_scale
+        prog.A[rows, prog.b_cols] = edT * cfg.b_scale
+
     def _gain_rate_cost(self, prog) -> None:
-        """w_r (||K - K_prev||^2 + ||B - B_prev||^2), the previous successful tick's gains."""
+        """w_r (||(K - K_prev) / K_n||^2 + ||(B - B_prev) / B_n||^2), the previous
+        successful tick's gains, each over its norm (its upper bound, or the scaling)."""
         cfg = self.config
         wr = cfg.gain_rate_weight
         if not (wr > 0 and self.K_prev is not None):
             return
-        sK, sB = cfg.k_scale, cfg.b_scale
-        prog.Q[prog.k_cols, prog.k_cols] += 2.0 * wr * sK * sK
-        prog.Q[prog.b_cols, prog.b_cols] += 2.0 * wr * sB * sB
-        prog.bq[prog.var("k")] -= 2.0 * wr * sK * self.K_prev
-        prog.bq[prog.var("b")] -= 2.0 * wr * sB * self.B_prev
-        prog.c0 += wr * float(self.K_prev @ self.K_prev + self.B_prev @ self.B_prev)
+        ck = cfg.k_scale / self.k_norm  # d(K/K_n)/dk
+        cb = cfg.b_scale / self.b_norm
+        kp, bp = self.K_prev / self.k_norm, self.B_prev / self.b_norm
+        prog.Q[prog.k_cols, prog.k_cols] += 2.0 * wr * ck * ck
+        prog.Q[prog.b_cols, prog.b_cols] += 2.0 * wr * cb * cb
+        prog.bq[prog.var("k")] -= 2.0 * wr * ck * kp
+        prog.bq[prog.var("b")] -= 2.0 * wr * cb * bp
+        prog.c0 += wr * float(kp @ kp + bp @ bp)
 
     def _solution(self, prog, xs, status, optimal_cost, H, C, JtG, eS, edS, common, t0):
         cfg = self.config

@@ -139,3 +139,15 @@ def landing_layout(hands) -> VectorLayout:
     """The landing_vector: LANDING_HAND for each hand, fields named "<hand>.<field>"."""
     return VectorLayout("landing_vector", [(f"{h}.{k}", w, d) for h in hands
                                            for k, w, d in LANDING_HAND_FIELDS])
+
+# StanceController's stance_status.
+STANCE_STATUS = VectorLayout("stance_status", [
+    ("active", 1, 0.0),  # 1 while the stance (balance) controller has the whole body
+    ("started_at", 1, -1.0),  # time (s) the stance started, -1 before
+    ("ended", 1, 0.0),  # 1 once a non-sole impact ended the stance for good
+    ("absorbed_since", 1, -1.0),  # since when the CoM has stopped descending (s), -1
+    ("ticks", 1, 0.0),  # stance QP ticks
+    ("failures", 1, 0.0),  # failed stance ticks (the last references are held)
+    ("airborne_ticks", 1, 0.0),  # ticks with no sole loaded (references held still)
+    ("tick_ms", 1, 0.0),  # last tick: the whole PreImpactQp.solve() call
+])

@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 
 from fall_diagram.landing import HANDS
-from fall_diagram.layouts import FALL_STATE, PREIMPACT_STATUS, REST_STATE, landing_layout
+from fall_diagram.layouts import (
+    FALL_STATE,
+    PREIMPACT_STATUS,
+    QP_STATUS,
+    REST_STATE,
+    STANCE_STATUS,
+    landing_layout,
+)
+from fall_diagram.support import convex_hull_2d, signed_distance_outside
 from fall_diagram.systems.adaptive_controller import qp_status_metrics
 
 # A joint is "at its limit" when closer than this to a position limit (rad): the mechanical
@@ -77,10 +85,12 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
         spec = robot.impact_bodies[names.index(first)]
         V = robot.body(spec.body).EvalSpatialVelocityInWorld(ctx)
         m["impact_speed_mps"] = float(np.linalg.norm(V.translational()))
+        m["capture_point_outside_feet_m"] = capture_point_outside_feet(fall, ctx)
     else:
         m["first_impact_body"] = None
         m["impact_time_s"] = None
         m["impact_speed_mps"] = None
+        m["capture_point_outside_feet_m"] = None
 
     a = logs["imu"]
     window = max(1, int(round(FILTER_WINDOW_S / dt)))
@@ -158,8 +168,23 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     m["impact_spread_s"] = (float(max(touched.values()) - min(touched.values()))
                             if touched else None)
     m.update(_outcome_metrics(fall, logs, m, touched))
+    m["landed_standing"] = landed_standing(m)
+    # The stance's keys are in every run's metrics (a campaign's table has one set of
+    # columns): no stance controller, or none that started, is None / 0.
+    m.update(stance_started_s=None, stance_ended_by_impact=None, stance_qp_ticks=0,
+             stance_qp_failures=0, stance_airborne_ticks=0)
+    if "stance_status" in logs and len(logs["stance_status"]):
+        st = logs["stance_status"][-1]
+        started = STANCE_STATUS.get(st, "started_at")
+        if started >= 0:
+            m["stance_started_s"] = float(started)
+            m["stance_ended_by_impact"] = bool(STANCE_STATUS.get(st, "ended") > 0.5)
+        m["stance_qp_ticks"] = int(STANCE_STATUS.get(st, "ticks"))
+        m["stance_qp_failures"] = int(STANCE_STATUS.get(st, "failures"))
+        m["stance_airborne_ticks"] = int(STANCE_STATUS.get(st, "airborne_ticks"))
     if "qp_status" in logs:
         m.update(qp_status_metrics(logs))
+        m.update(gain_metrics(fall, logs, m))  # cut at the stance's start
 
     sim_time = float(sim_time_s) if sim_time_s is not None else float(t[-1] - t[0])
     m["sim_time_s"] = sim_time
@@ -192,10 +217,117 @@ def stop_arrivals(q: np.ndarray, v: np.ndarray, lower: np.ndarray, upper: np.nda
     return sorted(out)
 
 
+# A gain change smaller than this fraction of its bound is no change (for reversals).
+GAIN_CHANGE_TOLERANCE = 0.01
+
+
+def _reversals(values: np.ndarray, tolerance: float) -> int:
+    """Direction changes of a sequence, ignoring changes smaller than `tolerance`."""
+    steps = np.diff(values)
+    steps = steps[np.abs(steps) > tolerance]
+    return int(np.count_nonzero(np.diff(np.sign(steps)) != 0)) if len(steps) > 1 else 0
+
+
+def gain_metrics(fall, logs: dict, m: dict) -> dict:
+    """What the adaptive gains do on the selected joints, at the QP's ticks after each
+    joint's impact and before rest (and before a stance took over): direction reversals of
+    K and of B per joint per second (median over the joints), the fraction of joint-ticks
+    with K or B at a bound, and the fraction of loaded joint-ticks (the joint's impact
+    body touching) with K = B = 0 (a servo-off joint). A gain change below
+    GAIN_CHANGE_TOLERANCE of its bound does not count as a reversal."""
+    out = {"gain_K_reversals_per_s_median": None, "gain_B_reversals_per_s_median": None,
+           "gain_at_bound_fraction": None, "gain_zero_fraction": None,
+           "max_selected_torque_ratio": None}
+    gains = fall.gains
+    robot = fall.robot
+    t = logs["t"]
+    ticks = QP_STATUS.get(logs["qp_status"], "ticks")
+    rows = np.flatnonzero(np.diff(np.concatenate([[0.0], ticks])) > 0)
+    impact_times = logs["impact_times"][-1]
+    if not len(rows) or not np.any(impact_times >= 0):
+        return out
+    end = t[-1]
+    if m.get("at_rest_at_end") and m.get("time_to_rest_s") is not None:
+        end = (m.get("impact_time_s") or 0.0) + m["time_to_rest_s"]
+    if m.get("stance_started_s") is not None:
+        end = min(end, m["stance_started_s"])
+    kp, kd = logs["kp"], logs["kd"]
+    forces = logs["contact_forces"]
+    threshold = fall.scenario.controller.impact_force_threshold
+    k_rev, b_rev, at_bound, zero, loaded_ticks, ticks_total = [], [], 0, 0, 0, 0
+    worst = 0.0
+    tau = np.abs(logs["tau_unclipped"]) / robot.effort_limit
+    for j in range(robot.nu):
+        bodies = [k for k, b in enumerate(robot.impact_bodies)
+                  if robot.motors[j] in b.motors and impact_times[k] >= 0]
+        if not bodies:
+            continue
+        start = min(impact_times[k] for k in bodies)
+        mine = rows[(t[rows] > start) & (t[rows] < end)]
+        if len(mine) < 2:
+            continue
+        K, B = kp[mine, j], kd[mine, j]
+        duration = t[mine[-1]] - t[mine[0]]
+        if duration > 0:
+            k_rev.append(_reversals(K, GAIN_CHANGE_TOLERANCE * gains.k_max[j]) / duration)
+            b_rev.append(_reversals(B, GAIN_CHANGE_TOLERANCE * gains.b_max[j]) / duration)
+        tol_k, tol_b = 1e-6 * gains.k_max[j], 1e-6 * gains.b_max[j]
+        at_bound += int(np.count_nonzero((K < tol_k) | (K > gains.k_max[j] - tol_k)
+                                         | (B < tol_b) | (B > gains.b_max[j] - tol_b)))
+        ticks_total += len(mine)
+        loaded = np.any(forces[mine][:, bodies] > threshold, axis=1)
+        loaded_ticks += int(np.count_nonzero(loaded))
+        zero += int(np.count_nonzero(loaded & (K < tol_k) & (B < tol_b)))
+        # from the joint's first QP tick after its impact (the plant step between the
+        # impact and that tick is the impact's detection latency: stiff gains still)
+        steps = (t >= t[mine[0]]) & (t < end)
+        if np.any(steps):
+            worst = max(worst, float(tau[steps, j].max()))
+    if ticks_total:
+        out["gain_K_reversals_per_s_median"] = float(np.median(k_rev)) if k_rev else None
+        out["gain_B_reversals_per_s_median"] = float(np.median(b_rev)) if b_rev else None
+        out["gain_at_bound_fraction"] = at_bound / ticks_total
+        out["gain_zero_fraction"] = zero / loaded_ticks if loaded_ticks else None
+        # the torque promise at every plant step from the first QP tick, not only at ticks
+        out["max_selected_torque_ratio"] = worst
+    return out
+
+
 def _speed_at(fall, x: np.ndarray, body) -> float:
     ctx = fall.plant.CreateDefaultContext()
     fall.plant.SetPositionsAndVelocities(ctx, fall.robot.model_instance, x)
     return float(np.linalg.norm(body.EvalSpatialVelocityInWorld(ctx).translational()))
+
+
+def capture_point_outside_feet(fall, ctx) -> float:
+    """How far (m) the capture point xi = c + c_dot / omega (omega = sqrt(g / h), h: the CoM's
+    height over the floor) lies outside the feet's polygon (the convex hull of both soles'
+    corners, projected on the floor) at the state in ctx; negative inside. At touchdown it
+    says whether the landing can be held without a step: outside, no ZMP under the feet
+    stops the linear inverted pendulum (only a hip motion's angular momentum or a step can)."""
+    plant, robot = fall.plant, fall.robot
+    c = plant.CalcCenterOfMassPositionInWorld(ctx)
+    c_dot = plant.CalcCenterOfMassTranslationalVelocityInWorld(ctx)
+    g = float(np.linalg.norm(plant.gravity_field().gravity_vector()))
+    h = max(float(c[2]) - fall.scenario.environment.floor_height, 1e-3)
+    xi = c[:2] + c_dot[:2] / np.sqrt(g / h)
+    corners = []
+    for k, spec in enumerate(robot.impact_bodies):
+        if spec.name.endswith("sole"):
+            X_WB = robot.body(spec.body).EvalPoseInWorld(ctx)
+            corners += [(X_WB @ np.asarray(p.p_BC))[:2] for p in robot.contact_points(k)]
+    return float(signed_distance_outside(convex_hull_2d(np.array(corners)), xi))
+
+
+def landed_standing(m: dict) -> bool | None:
+    """A feet-first landing that ends standing: not toppled, no leg or torso joint at its
+    stop, at rest at the end, and no head, torso or pelvis contact (a robot sitting on its
+    pelvis has not toppled by the torso's tilt, but it is not standing). None when the
+    first impact was not a sole's."""
+    if m.get("toppled") is None:
+        return None
+    return bool(not m["toppled"] and m["stop_arrivals_legs_torso"] == 0
+                and m["at_rest_at_end"] and not m["guard_contact_times_s"])
 
 
 def _outcome_metrics(fall, logs: dict, m: dict, touched: dict) -> dict:

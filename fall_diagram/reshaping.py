@@ -29,6 +29,34 @@ from fall_diagram.tasks import (
 CORNER_CONTACT_HEIGHT = 0.002
 
 
+def touching_sole_points(robot, ctx, sole_points: dict[int, list[ContactPoint]],
+                         soles_touching: list[int], floor_height: float) -> list[ContactPoint]:
+    """The corners of the touching soles that are on the floor now (a foot that tips over
+    its toes keeps only its toe corners: a QP must not hold the heels)."""
+    plant = robot.plant
+    points = []
+    for k in soles_touching:
+        for p in sole_points.get(k, []):
+            frame = plant.GetFrameByName(p.body_name, robot.model_instance)
+            p_W = frame.CalcPoseInWorld(ctx) @ np.asarray(p.p_BC)
+            if p_W[2] - floor_height < CORNER_CONTACT_HEIGHT:
+                points.append(p)
+    return points
+
+
+def torque_references(robot, q: np.ndarray, v: np.ndarray, sol, kp: np.ndarray,
+                      kd: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """(q_ref, v_ref) per motor that make the PD (kp, kd) give a whole-body QP's torque
+    tau* at the tick: v_ref = v + qdd T (the velocity one control period ahead) and
+    q_ref = q + (tau* - Kd (v_ref - v)) / Kp, so that the PD's command starts inside the
+    QP's torque limits instead of saturating on a reference one period ahead."""
+    qdd = sol.qdd[robot.v_index]
+    tau = sol.tau[robot.actuator_index]
+    v_ref = v + qdd * period
+    q_ref = q + (tau - kd * (v_ref - v)) / np.maximum(kp, 1e-9)
+    return q_ref, v_ref
+
+
 class Reshaper:
     """Owns the tasks and the PreImpactQp; one `step` per control tick while falling.
 
@@ -156,17 +184,9 @@ class Reshaper:
         return np.asarray(self.surfaces[hand_plan.surface_index].normal_W, dtype=float)
 
     def touching_points(self, ctx, soles_touching: list[int]) -> list[ContactPoint]:
-        """The sole corners of the touching soles that are on the floor now (a foot that
-        tips over its toes keeps only its toe corners: the QP must not hold the heels)."""
-        plant = self.robot.plant
-        points = []
-        for k in soles_touching:
-            for p in self.sole_points.get(k, []):
-                frame = plant.GetFrameByName(p.body_name, self.robot.model_instance)
-                p_W = frame.CalcPoseInWorld(ctx) @ np.asarray(p.p_BC)
-                if p_W[2] - self.floor_height < CORNER_CONTACT_HEIGHT:
-                    points.append(p)
-        return points
+        """The sole corners of the touching soles that are on the floor now."""
+        return touching_sole_points(self.robot, ctx, self.sole_points, soles_touching,
+                                    self.floor_height)
 
     def step(self, kinematics, d_f: np.ndarray, plan, soles_touching: list[int],
              query_object=None):
@@ -186,9 +206,4 @@ class Reshaper:
         v = robot.joint_velocities(kinematics.x)
         if not sol.success:
             return None, sol
-        T = self.period
-        qdd = sol.qdd[robot.v_index]
-        tau = sol.tau[robot.actuator_index]
-        v_ref = v + qdd * T
-        q_ref = q + (tau - self.kd * (v_ref - v)) / np.maximum(self.kp, 1e-9)
-        return (q_ref, v_ref), sol
+        return torque_references(robot, q, v, sol, self.kp, self.kd, self.period), sol

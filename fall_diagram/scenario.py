@@ -250,6 +250,17 @@ def validate_scenario(s: Scenario, where: str) -> None:
         "must be >= 0",
     )
     _check(s.recording.frames_per_second > 0, where, "recording.frames_per_second", "must be > 0")
+    _check(c.adaptive.stance.mode in ("balance", "stiffen"), where,
+           "controller.adaptive.stance.mode", "'balance' or 'stiffen'")
+    _check(c.adaptive.stance.return_time > 0, where, "controller.adaptive.stance.return_time",
+           "must be > 0")
+    _check(c.adaptive.stance.absorb_time >= 0, where, "controller.adaptive.stance.absorb_time",
+           "must be >= 0")
+    from fall_diagram.robot import HRP4_MOTORS
+
+    for i, name in enumerate(c.adaptive.stiff_motors):
+        _check(name in HRP4_MOTORS, where, f"controller.adaptive.stiff_motors[{i}]",
+               f"'{name}' is not an HRP-4 motor ({', '.join(HRP4_MOTORS)})")
     period = c.reshaping.landing_search_period
     _check(period is None or period > 0, where, "controller.reshaping.landing_search_period",
            "must be > 0 (or null: at every evaluation)")

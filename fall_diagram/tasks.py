@@ -34,7 +34,10 @@ from typing import Optional, Sequence, Union
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex
 
+from fall_diagram.support import project_into_polygon, shrink_polygon
+
 __all__ = [
+    "CapturePointTask",
     "ComTask",
     "PostureTask",
     "RelativeDistanceTask",
@@ -625,5 +628,60 @@ class ComTask(Task):
                 context, inst, _kV, W, W)
         ax = self.axes
         J = Jc[ax]
+        self.last_com = np.asarray(c, dtype=float).reshape(3)
         return TaskTerm(g=(c - self.target_W)[ax], J=J, Jdot_v=np.asarray(a).reshape(3)[ax],
                         g_dot=J @ plant.GetVelocities(context))
+
+
+class CapturePointTask(ComTask):
+    """Horizontal CoM acceleration from a capture-point law whose ZMP stays in the support.
+
+    With omega = sqrt(g / h) (h: the CoM's height over the floor), the capture point (the
+    divergent component of the linear inverted pendulum) is xi = c + c_dot / omega. The ZMP
+    command zmp = xi + gain (xi - xi_ref) drives xi to xi_ref at the rate gain * omega; it
+    is projected into the support polygon shrunk by `margin`, and the task asks for the
+    pendulum's acceleration with that ZMP, c_ddot* = omega^2 (c - zmp). The request is one
+    the contact forces can give (the ZMP is inside the support), unlike a CoM set point's
+    kp (c* - c), which near a sole edge asks for a ZMP outside it. Where the capture point
+    is already outside the support, the projected ZMP only slows the divergence: a step
+    would be needed. ``set_support`` gives the polygon (CCW, world xy), the floor height
+    and xi_ref each tick; ``last_zmp`` and ``last_clipped`` tell what the last request was.
+    """
+
+    default_name = "capture_point"
+
+    def __init__(self, gravity: float, gain: float = 1.0, margin: float = 0.015,
+                 model_instances=None, **kw):
+        kw.setdefault("kp", 0.0)
+        super().__init__(np.zeros(3), axes=(0, 1), model_instances=model_instances, **kw)
+        if gravity <= 0 or gain < 0 or margin < 0:
+            raise ValueError(f"task {self.name}: gravity > 0, gain >= 0 and margin >= 0")
+        self.gravity = float(gravity)
+        self.gain = float(gain)
+        self.margin = float(margin)
+        self._support = np.zeros((0, 2))
+        self._floor = 0.0
+        self._xi_ref = np.zeros(2)
+        self.last_zmp = np.full(2, np.nan)
+        self.last_clipped = False
+
+    def set_support(self, polygon_xy: np.ndarray, floor_height: float, xi_ref) -> None:
+        self._support = shrink_polygon(np.asarray(polygon_xy, dtype=float).reshape(-1, 2),
+                                       self.margin)
+        self._floor = float(floor_height)
+        self._xi_ref = np.asarray(xi_ref, dtype=float).reshape(2)
+
+    def omega(self) -> float:
+        return math.sqrt(self.gravity / max(self.last_com[2] - self._floor, 0.05))
+
+    def desired_acceleration(self, term: TaskTerm) -> np.ndarray:
+        if len(self._support) == 0:
+            raise ValueError(f"task {self.name}: set_support() before the first solve")
+        w = self.omega()
+        c, c_dot = self.last_com[:2], term.g_dot
+        xi = c + c_dot / w
+        command = xi + self.gain * (xi - self._xi_ref)
+        zmp = project_into_polygon(self._support, command)
+        self.last_zmp = zmp
+        self.last_clipped = bool(np.linalg.norm(zmp - command) > 1e-9)
+        return w * w * (c - zmp)

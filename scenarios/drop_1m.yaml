@@ -3,7 +3,7 @@
 # One of them:                    fall-diagram run scenarios/drop_1m.yaml --method adaptive
 # Every field and its default: docs/scenarios.md.
 drop_1m:
-  duration: 2.0
+  duration: 5.0
   initial:
     drop_height: 1.0          # lowest sole point 1 m above the floor, released at rest
     joint_positions:          # knees slightly bent, feet parallel to the floor

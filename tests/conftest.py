@@ -32,12 +32,18 @@ def drop_scenario(duration: float = 1.2, extra: str = ""):
     return load_scenario(data=DROP_YAML.format(duration=duration) + extra)
 
 
+# The paper's post-impact QP alone (section V): the adaptive method without the stance
+# controller that takes over once a feet-first landing is absorbed.
+PAPER_QP = "  controller: {adaptive: {stance: {enabled: false}}}\n"
+
+
 @functools.lru_cache(maxsize=None)
-def drop_run(method: str, duration: float = 1.2):
-    """One simulated drop per (method, duration), shared by the tests of a session."""
+def drop_run(method: str, duration: float = 1.2, extra: str = ""):
+    """One simulated drop per (method, duration, extra scenario text), shared by the tests
+    of a session."""
     from fall_diagram.simulate import run
 
-    return run(drop_scenario(duration), method, record=False)
+    return run(drop_scenario(duration, extra), method, record=False)
 
 
 @pytest.fixture

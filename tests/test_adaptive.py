@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import drop_run, drop_scenario
+from conftest import PAPER_QP, drop_run, drop_scenario
 from fall_diagram.layouts import QP_STATUS
 from fall_diagram.systems.adaptive_controller import AdaptiveGains
 from fall_diagram.systems.kinematics import Kinematics
@@ -15,7 +15,7 @@ def tick_rows(run):
 
 
 def test_adaptive_keeps_torques_within_limits_at_every_tick():
-    run = drop_run("adaptive")
+    run = drop_run("adaptive", extra=PAPER_QP)
     robot = run.fall.robot
     rows = tick_rows(run)
     assert len(rows) > 100  # the QP ran every control period after the impact
@@ -27,7 +27,7 @@ def test_adaptive_keeps_torques_within_limits_at_every_tick():
 def test_adaptive_gains_are_the_qps_not_the_stiff_ones():
     """After the impact the legs' gains are far below the stiff ones most of the time: the
     QP relaxes them (paper V)."""
-    run = drop_run("adaptive")
+    run = drop_run("adaptive", extra=PAPER_QP)
     ctrl = run.fall.gains
     t_imp = run.metrics["impact_time_s"]
     after = run.logs["t"] > t_imp + 0.01
@@ -37,7 +37,7 @@ def test_adaptive_gains_are_the_qps_not_the_stiff_ones():
 
 
 def test_adaptive_stays_off_knee_limit_and_is_softer_than_stiff():
-    adaptive, stiff = drop_run("adaptive"), drop_run("stiff")
+    adaptive, stiff = drop_run("adaptive", extra=PAPER_QP), drop_run("stiff")
     robot = adaptive.fall.robot
     for knee in ("R_KNEE_P", "L_KNEE_P"):
         q = adaptive.logs["state"][:, robot.q_index[robot.motor(knee)]]
@@ -49,7 +49,7 @@ def test_adaptive_stays_off_knee_limit_and_is_softer_than_stiff():
 
 
 def test_qp_metrics_reported():
-    m = drop_run("adaptive").metrics
+    m = drop_run("adaptive", extra=PAPER_QP).metrics
     for key in ("qp_failures", "qp_solve_ms_median", "qp_solve_ms_p99", "qp_tick_ms_median",
                 "qp_tick_ms_p99"):
         assert key in m and m[key] is not None, key
@@ -65,6 +65,7 @@ def test_infeasible_qp_falls_back_and_the_run_completes():
     s = drop_scenario(0.7, extra="""  controller:
     adaptive:
       qp: {contact_velocity_slack_weight: null, contact_velocity_bound: 0.0, qdd_bound: 0.1}
+      stance: {enabled: false}
 """)
     r = run(s, "adaptive", record=False)
     m = r.metrics
@@ -102,7 +103,7 @@ def test_nan_state_is_a_counted_failure_that_holds_the_last_gains(monkeypatch):
     from pydrake.systems.analysis import Simulator
 
     monkeypatch.setattr(fall_diagram.diagram, "AdaptiveGains", SensorFault)
-    fall = MakeFallDiagram(drop_scenario(0.7), method="adaptive")
+    fall = MakeFallDiagram(drop_scenario(0.7, PAPER_QP), method="adaptive")
     assert isinstance(fall.gains, SensorFault)
     sim = Simulator(fall.diagram)
     fall.set_initial_state(sim.get_mutable_context())
@@ -135,5 +136,49 @@ def test_qp_contacts_are_the_impacted_bodies_predefined_points():
     # one point per knee and hand pad
     assert len(ctrl.contact_points[names.index("r_knee")]) == 1
     # during the drop the QP got 8 points with both feet down
-    s = drop_run("adaptive").logs["qp_status"]
+    s = drop_run("adaptive", extra=PAPER_QP).logs["qp_status"]
     assert QP_STATUS.get(s, "num_contacts").max() == 8
+
+
+def test_fig5_knee_damping_rises_then_drops_to_zero_when_the_knee_turns():
+    """The paper's Fig. 5: right after the impact the knee's error is ~0 and its velocity
+    large, so the QP uses B; when the knee stops flexing and turns (its velocity changes
+    sign) B falls to 0 and K carries the torque (B >= 0 cannot oppose the new velocity).
+    The paper's QP alone: the stance controller, which takes over 20 ms after the impact by
+    default, is off."""
+    from fall_diagram.simulate import run
+
+    s = drop_scenario(0.75, extra=PAPER_QP)
+    r = run(s, "adaptive", record=False)
+    robot = r.fall.robot
+    knee = robot.motor("R_KNEE_P")
+    t = r.logs["t"]
+    v = r.logs["state"][:, r.fall.plant.num_positions() + robot.v_index[knee]]
+    rows = tick_rows(r)
+    t_imp = r.metrics["impact_time_s"]
+    assert r.metrics["stance_started_s"] is None
+    adaptive_ticks = rows[t[rows] > t_imp]
+    B = r.logs["kd"][adaptive_ticks, knee]
+    K = r.logs["kp"][adaptive_ticks, knee]
+    vt = v[adaptive_ticks]
+    flexing = vt > 0.5
+    turned = np.flatnonzero(vt < 0)
+    assert flexing[:5].all() and len(turned), "the knee flexes, then turns back"
+    first_turn = turned[0]
+    assert B[:first_turn].max() > 20.0  # damping rises while the knee flexes
+    assert np.all(B[first_turn:first_turn + 3] < 0.01 * B[:first_turn].max())
+    assert np.all(K[first_turn:first_turn + 3] > 10.0)  # K takes over the torque
+
+
+def test_the_adaptive_robot_stands_after_the_1m_drop():
+    """5 s after the impact the robot still stands, at rest: the stance controller took
+    over once the impact was absorbed, and no leg or torso joint hit a stop."""
+    from fall_diagram.simulate import run
+
+    s = drop_scenario(6.0, extra="  stop_at_rest: {enabled: true}\n")
+    m = run(s, "adaptive", record=False).metrics
+    assert m["stance_started_s"] is not None and not m["stance_ended_by_impact"]
+    assert m["toppled"] is False and m["final_torso_tilt_rad"] < 0.1
+    assert m["at_rest_at_end"]
+    assert m["stop_arrivals_legs_torso"] == 0
+    assert not m["torso_contact"] and not m["head_contact"]

@@ -62,11 +62,12 @@ def test_compliant_baselines_reach_knee_limit(method):
     assert run.metrics["joint_limit_margin_rad"]["R_KNEE_P"] < LIMIT_TOLERANCE_RAD
 
 
-def test_stiff_stays_off_knee_limit_and_has_highest_acceleration():
-    stiff, zero = drop_run("stiff"), drop_run("oneshot")
+@pytest.mark.parametrize("compliant", ["zero", "oneshot"])
+def test_stiff_stays_off_knee_limit_and_has_the_higher_acceleration(compliant):
+    stiff, soft = drop_run("stiff"), drop_run(compliant)
     assert _knee_upper(stiff) - _knee_max(stiff) > 1.0
     assert (stiff.metrics["peak_imu_accel_z_filtered_mps2"]
-            > zero.metrics["peak_imu_accel_z_filtered_mps2"])
+            > soft.metrics["peak_imu_accel_z_filtered_mps2"])
 
 
 def test_gains_switch_at_impact_only_on_the_selected_motors():

@@ -5,7 +5,7 @@ import pytest
 
 from conftest import SCENARIOS
 from fall_diagram.scenario import load_scenario
-from fall_diagram.systems.fall_detector import _convex_hull_2d, signed_distance_outside
+from fall_diagram.support import convex_hull_2d, signed_distance_outside
 
 
 def standing(duration: float, push: str = "", method: str = "stiff"):
@@ -57,7 +57,7 @@ def test_drop_scenario_has_detection_off():
 
 
 def test_support_polygon_geometry():
-    square = _convex_hull_2d(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]], float))
+    square = convex_hull_2d(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]], float))
     assert len(square) == 4
     assert signed_distance_outside(square, np.array([0.5, 0.5])) == pytest.approx(-0.5)
     assert signed_distance_outside(square, np.array([1.5, 0.5])) == pytest.approx(0.5)

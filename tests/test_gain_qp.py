@@ -400,7 +400,8 @@ def test_static_stance_forces_sum_to_weight(formulation):
     q_ref, tau_static = static_stance_inputs(case, K_nom)
     qa, _ = actuated_qv(case.plant, case.ctx)
     com = case.plant.CalcCenterOfMassPositionInWorld(case.ctx)
-    cfg = HardCfg(formulation=formulation, gain_weight=1e-9, lambda_weight=1e-9)
+    cfg = HardCfg(formulation=formulation, gain_weight=1e-9, lambda_weight=1e-9,
+                  com_weight=1.0, com_kp=10.0)
     qp = make_gain_qp(case.plant, cfg, case.selected)
     case.q_ref = q_ref
     sol = qp.solve(case.ctx, case.points, q_ref, np.zeros_like(qa), qa, com_target=com)
@@ -547,7 +548,8 @@ def test_gain_rate_term_pulls_towards_previous_gains():
     a = biped_case(seed=6)
     b = biped_case(a.plant, seed=7)
     free = make_gain_qp(a.plant, HardCfg(), a.selected)
-    sticky = make_gain_qp(a.plant, HardCfg(gain_rate_weight=10.0), a.selected)
+    # the term measures each gain over its bound: 1e3 makes a 10 % change of a gain cost 10
+    sticky = make_gain_qp(a.plant, HardCfg(gain_rate_weight=1e3), a.selected)
     sa = sticky.solve(a.ctx, a.points, a.q_ref, a.v_ref, a.q_posture)
     sb = sticky.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
     fb = free.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)

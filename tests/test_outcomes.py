@@ -12,7 +12,7 @@ from pydrake.math import RollPitchYaw
 from conftest import REPO
 from fall_diagram.campaign.parameters import apply_parameters
 from fall_diagram.campaign.spec import ObstacleConfig
-from fall_diagram.metrics import stop_arrivals
+from fall_diagram.metrics import _reversals, stop_arrivals
 from fall_diagram.scenario import load_scenario
 from fall_diagram.simulate import run
 
@@ -48,6 +48,13 @@ def test_stop_arrivals_count_entries_at_speed_only():
     # the same creep at 0.1 rad/s is a joint coming to rest against its stop
     v[back, 0] = 0.1
     assert len(stop_arrivals(q, v, lower, upper)) == 1
+
+
+def test_gain_reversals_count_direction_changes_above_the_tolerance():
+    assert _reversals(np.array([0.0, 1.0, 2.0, 3.0]), 0.1) == 0  # monotone
+    assert _reversals(np.array([0.0, 1.0, 0.0, 1.0, 0.0]), 0.1) == 3
+    # a plateau does not break a rise; a jitter below the tolerance is no reversal
+    assert _reversals(np.array([0.0, 1.0, 1.0, 2.0, 2.05, 1.98, 3.0]), 0.1) == 0
 
 
 def test_a_standing_robot_is_at_rest_after_the_settle_time():

@@ -23,17 +23,29 @@ def test_there_are_scenarios():
 
 
 @pytest.mark.parametrize("path,name", list(all_scenarios()))
-def test_scenario_smoke(path, name):
+def test_scenario_runs_through_its_event(path, name):
+    """Every shipped scenario, with the adaptive method, to its end (or to rest): the push
+    or the drop happens, the robot touches down after it, and the run completes."""
+    import dataclasses
+
     from fall_diagram.simulate import run
 
     scenario = load_scenario(path, name)
-    result = run(scenario, duration=0.05, record=False)
-    assert result.metrics["sim_time_s"] == pytest.approx(0.05)
+    scenario = dataclasses.replace(
+        scenario, stop_at_rest=dataclasses.replace(scenario.stop_at_rest, enabled=True))
+    m = run(scenario, "adaptive", record=False).metrics
+    assert m["impact_time_s"] is not None  # the event happened: something touched down
+    if scenario.pushes:
+        push = min(p.start for p in scenario.pushes)
+        assert m["detection_time_s"] is not None and m["detection_time_s"] > push
+        assert m["impact_time_s"] > m["detection_time_s"]
+    assert m["sim_time_s"] == pytest.approx(scenario.duration) or m["at_rest_at_end"]
+    assert m["sim_time_s"] > m["impact_time_s"] + 0.5  # and well after it
 
 
 def test_drop_1m_is_the_paper_experiment():
     s = load_scenario(SCENARIOS / "drop_1m.yaml", "drop_1m")
-    assert s.initial.drop_height == 1.0 and s.duration == 2.0
+    assert s.initial.drop_height == 1.0 and s.duration == 5.0
     assert s.controller.control_period == 0.005
     assert s.initial.joint_positions["R_KNEE_P"] > 0  # knees slightly bent
 

@@ -75,7 +75,7 @@ def summary_table(df: pd.DataFrame, group: str = "method") -> str:
     """One row per value of `group` (a method): counts, damage metrics as
     median / p90 / max, outcome rates, QP failures, real-time factor."""
     header = ["method", "runs", "not ok"] + [label + " med/p90/max" for _, label in DAMAGE] + [
-        "toppled", "stop arrival", "leg/torso stop arrival", "head contact",
+        "toppled", "landed standing", "stop arrival", "leg/torso stop arrival", "head contact",
         "torso contact", "runs with QP failures", "real-time factor (median)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for key, rows in df.groupby(group, sort=False):
@@ -85,7 +85,7 @@ def summary_table(df: pd.DataFrame, group: str = "method") -> str:
         cells = [str(key), str(len(rows)), str(int((rows["status"] != OK).sum()))]
         cells += [_stats(_col(ok, col), 2 if col == "max_torque_ratio" else 0)
                   for col, _ in DAMAGE]
-        cells += [_rate(_col(ok, "toppled")),
+        cells += [_rate(_col(ok, "toppled")), _rate(_col(ok, "landed_standing")),
                   _rate(pd.to_numeric(_col(ok, "stop_arrivals"), errors="coerce") > 0),
                   _rate(pd.to_numeric(_col(ok, "stop_arrivals_legs_torso"),
                                       errors="coerce") > 0),
@@ -223,6 +223,8 @@ def write_report(out: Path, markdown: Path | None = None) -> Path:
             + (f" --out {report}" if markdown is not None else "") + "`.\n",
             "Cells give median / 90th percentile / max over the runs that finished. "
             "\"toppled\" counts feet-first landings only (torso tilt above 1 rad at the end); "
+            "\"landed standing\": a feet-first landing not toppled, at rest, with no leg or "
+            "torso joint at its stop and no head, torso or pelvis contact; "
             "\"stop arrival\": runs in which a joint reached a position limit faster than "
             "0.2 rad/s; contact rates: runs in which the head, or the torso or pelvis, "
             "touched anything (docs/campaigns.md).\n",

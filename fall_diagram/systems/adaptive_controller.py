@@ -1,16 +1,17 @@
 """The adaptive-gains controller: the paper's section V QP solved every control tick."""
-
 from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import Value
+from pydrake.multibody.tree import JointActuatorIndex
 from pydrake.systems.framework import EventStatus
 
 from fall_diagram.config import GainQpConfig
 from fall_diagram.gain_qp import GainQp
 from fall_diagram.layouts import QP_STATUS
 from fall_diagram.robot import Robot
-from fall_diagram.systems.gain_controllers import GainController, ReferenceSelector
+from fall_diagram.systems.gain_controllers import CommandSelector, GainController
+from fall_diagram.tasks import VectorOrientationTask
 
 
 class AdaptiveGains(GainController):
@@ -26,6 +27,7 @@ class AdaptiveGains(GainController):
         - contact_forces
         - q_nominal
         - v_nominal
+        - stance
         output_ports:
         - kp
         - kd
@@ -33,7 +35,7 @@ class AdaptiveGains(GainController):
 
     Before any impact it is the stiff controller. From a body's impact on, the motors of its
     chain enter the selected set S: their references are frozen at the posture just before
-    the impact (``ReferenceSelector``) and their K, B are the QP's decision variables every
+    the impact (``CommandSelector``) and their K, B are the QP's decision variables every
     control tick (paper eqs. 10-15). Joints outside S keep the stiff gains. The QP's
     contacts are the predefined points (sole corners, knee and hand pads) of the impacted
     bodies that are touching now (normal force above ``contact_threshold``); its posture
@@ -45,17 +47,26 @@ class AdaptiveGains(GainController):
     Args:
         k_max, b_max: per-motor upper bounds of K and B.
         com_task: the QP's CoM task over the touching bodies (paper eq. 14).
+        stiff_motors: motor names kept out of S (stiff gains) whatever touches.
     """
 
     def __init__(self, robot: Robot, kp_stiff, kd_stiff, qp_config: GainQpConfig,
                  period: float, impact_tick_step: float | None, contact_threshold: float,
-                 k_max: np.ndarray, b_max: np.ndarray, com_task: bool):
-        super().__init__(robot, kp_stiff, kd_stiff, period, impact_tick_step)
+                 k_max: np.ndarray, b_max: np.ndarray, com_task: bool,
+                 torso_weight: float = 0.0, torso_kp: float = 50.0,
+                 impact_window: float = 0.0, stiff_motors=()):
+        super().__init__(robot, kp_stiff, kd_stiff, period, impact_tick_step, impact_window)
+        self._stiff_motors = frozenset(robot.motor(m) for m in stiff_motors)
         self._qp_config = qp_config
         self._threshold = float(contact_threshold)
         self.k_max = np.asarray(k_max, dtype=float).copy()
         self.b_max = np.asarray(b_max, dtype=float).copy()
         self._com_task = bool(com_task)
+        self._tasks = []
+        if torso_weight > 0:
+            self._tasks.append(VectorOrientationTask(
+                robot.frame("torso"), [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], name="torso_upright",
+                weight=torso_weight, kp=torso_kp))
         nu = robot.nu
         self._kinematics_port = self.DeclareAbstractInputPort("kinematics", Value[object]())
         self._frozen_port = self.DeclareVectorInputPort("q_frozen", nu)
@@ -63,13 +74,19 @@ class AdaptiveGains(GainController):
             "contact_forces", len(robot.contact_force_names))
         self._q_nominal_port = self.DeclareVectorInputPort("q_nominal", nu)
         self._v_nominal_port = self.DeclareVectorInputPort("v_nominal", nu)
+        self._stance_port = self.DeclareVectorInputPort("stance", nu)
         self._status_index = self.DeclareDiscreteState(QP_STATUS.defaults())
         # each selected motor's last successful gains (NaN: none yet)
         self._last_kp_index = self.DeclareDiscreteState(np.full(nu, np.nan))
         self._last_kd_index = self.DeclareDiscreteState(np.full(nu, np.nan))
+        # the last successful tick's joint accelerations (actuator order), for the hold rows
+        self._qdd_index = self.DeclareDiscreteState(np.zeros(nu))
         self.DeclareStateOutputPort("qp_status", self._status_index)
         self._qps: dict[tuple[int, ...], GainQp] = {}  # one QP per selected set S
         self.contact_points = [robot.contact_points(k) for k in range(len(robot.impact_bodies))]
+        # each actuator's velocity index (for the accelerations of the hold rows)
+        self._act_v = np.array([robot.plant.get_joint_actuator(JointActuatorIndex(i)).joint()
+                                .velocity_start() for i in range(nu)], dtype=int)
         # a new simulation starts from no warm start
         self.DeclareInitializationPublishEvent(self._initialize)
 
@@ -105,25 +122,34 @@ class AdaptiveGains(GainController):
         last_kd = context.get_discrete_state(self._last_kd_index).get_value().copy()
         kinematics = self.kinematics(context)
         forces = self._forces_port.Eval(context)
-        q_ref, v_ref = ReferenceSelector.select(
+        q_ref, v_ref = CommandSelector.select(
             self._q_nominal_port.Eval(context), self._v_nominal_port.Eval(context),
             self._frozen_port.Eval(context))
-        selected = tuple(robot.chain_motors_of_bodies(list(touched)))
+        selected = tuple(m for m in robot.chain_motors_of_bodies(list(touched))
+                         if m not in self._stiff_motors)
+        if not selected:
+            return kp, kd
         sel = np.array(selected, dtype=int)
+        if np.all(self._stance_port.Eval(context)[sel] > 0.5):
+            return kp, kd  # the stance controller drives them (CommandSelector)
         in_contact = [k for k in touched if forces[k] > self._threshold]
         points = [p for k in in_contact for p in self.contact_points[k]]
         solution = None
         if points and kinematics.finite:
             prev = (last_kp[sel], last_kd[sel]) if np.isfinite(last_kp[sel]).all() else None
+            qdd_prev = context.get_discrete_state(self._qdd_index).get_value()
             solution = self.qp_for(selected).solve(
                 kinematics.context, points, robot.to_actuators(q_ref),
                 robot.to_actuators(v_ref), robot.to_actuators(q_ref),
-                self._com_target(kinematics, in_contact), gains_prev=prev)
+                self._com_target(kinematics, in_contact), gains_prev=prev, tasks=self._tasks,
+                hold=(self.hold_after(context.get_time(), impact_times), qdd_prev))
         ok = solution is not None and solution.success
         airborne = not points  # bounced off: no contact for the QP; hold, not a failure
         if ok:  # K, B >= 0 hold to the solver's tolerance: clip its -1e-10s
             last_kp[sel] = np.maximum(solution.K_S, 0.0)
             last_kd[sel] = np.maximum(solution.B_S, 0.0)
+            discrete_state.get_mutable_vector(self._qdd_index).SetFromVector(
+                solution.qdd[self._act_v])
         elif not airborne:
             status = QP_STATUS.pack(status, failures=QP_STATUS.get(status, "failures") + 1)
         # selected motors: this tick's gains, else the last feasible ones, else stiff

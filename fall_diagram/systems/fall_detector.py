@@ -8,47 +8,7 @@ from pydrake.systems.framework import LeafSystem
 
 from fall_diagram.layouts import FALL_STATE
 from fall_diagram.robot import SOLE_FRAMES, Robot
-
-
-def _convex_hull_2d(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull of 2-D points (monotone chain)."""
-    pts = sorted(set(map(tuple, np.round(points, 12))))
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
-
-
-def signed_distance_outside(polygon: np.ndarray, p: np.ndarray) -> float:
-    """Distance of p outside a CCW convex polygon (negative inside: minus the distance to
-    the nearest edge)."""
-    if len(polygon) < 3:
-        return float(np.min(np.linalg.norm(polygon - p, axis=1))) if len(polygon) else np.inf
-    worst = -np.inf
-    outside = 0.0
-    for i in range(len(polygon)):
-        a, b = polygon[i], polygon[(i + 1) % len(polygon)]
-        edge = b - a
-        n = np.array([edge[1], -edge[0]]) / np.linalg.norm(edge)  # outward for CCW
-        d = float(n @ (p - a))
-        worst = max(worst, d)
-        if d > 0:
-            # distance to the segment
-            s = np.clip((p - a) @ edge / (edge @ edge), 0.0, 1.0)
-            outside = max(outside, float(np.linalg.norm(p - (a + s * edge))))
-    return outside if worst > 0 else worst
+from fall_diagram.support import convex_hull_2d, signed_distance_outside
 
 
 class FallDetector(LeafSystem):
@@ -103,7 +63,7 @@ class FallDetector(LeafSystem):
             X_WS = self._robot.body(self._robot.impact_bodies[k].body).EvalPoseInWorld(
                 context_plant)
             points += [(X_WS @ s.p_BS)[:2] for s in spheres]
-        return _convex_hull_2d(np.array(points)) if points else np.zeros((0, 2))
+        return convex_hull_2d(np.array(points)) if points else np.zeros((0, 2))
 
     def evaluate(self, kinematics, forces: np.ndarray):
         """(fallen?, capture point, support polygon, tilt, angular speed) for a kinematics

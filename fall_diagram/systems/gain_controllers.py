@@ -3,9 +3,10 @@ holds, chain by chain.
 
 Every method is a ``GainController`` with the same ports (kp, kd out), so a strategy,
 including the adaptive-gains QP (``systems.adaptive_controller.AdaptiveGains``), plugs into
-the diagram in the same place. The references come from ``ReferenceSelector``: the frozen
+the diagram in the same place. ``CommandSelector`` makes the PD's command: the frozen
 pre-impact posture on the chains that have touched, the nominal references (the initial
-posture, or the pre-impact stage's) elsewhere.
+posture, or the pre-impact stage's) elsewhere, the method's gains (and, for adaptive, the
+stance controller's references with the stiff gains once it has taken the robot).
 """
 
 from __future__ import annotations
@@ -17,47 +18,87 @@ from fall_diagram.robot import Robot
 from fall_diagram.systems.ticks import TickedController
 
 
-class ReferenceSelector(LeafSystem):
-    """Per motor: the posture frozen at its chain's impact, else the nominal reference.
+class CommandSelector(LeafSystem):
+    """The PD's command per motor: the frozen posture where its chain has touched, else
+    the nominal reference; the method's gains; and, with ``overrides``, a later stage's
+    references with the stiff gains where that stage has taken the motor.
 
     .. pydrake_system::
 
-        name: ReferenceSelector
+        name: CommandSelector
         input_ports:
         - q_nominal
         - v_nominal
         - q_frozen
+        - kp_method
+        - kd_method
+        - q_override (with overrides)
+        - v_override (with overrides)
+        - override (with overrides)
         output_ports:
         - q_ref
         - v_ref
+        - kp
+        - kd
 
     ``q_frozen`` (``ImpactMonitor``) is NaN for the motors whose chain has not touched:
     there q_ref, v_ref are the nominal references; elsewhere q_ref = q_frozen and v_ref = 0
     (paper V: "q_ref is set to the current configuration just before the impact and
-    q_dot_ref is set to zero"). Direct feedthrough."""
+    q_dot_ref is set to zero"). Where ``override`` > 0.5 (the stance after a feet-first
+    landing, ``StanceController``), the override references and ``kp_override``,
+    ``kd_override`` (the stiff gains) win. Direct feedthrough."""
 
-    def __init__(self, nu: int):
+    def __init__(self, nu: int, kp_override=None, kd_override=None):
         super().__init__()
         self._q_port = self.DeclareVectorInputPort("q_nominal", nu)
         self._v_port = self.DeclareVectorInputPort("v_nominal", nu)
         self._frozen_port = self.DeclareVectorInputPort("q_frozen", nu)
+        self._kp_port = self.DeclareVectorInputPort("kp_method", nu)
+        self._kd_port = self.DeclareVectorInputPort("kd_method", nu)
+        self.overrides = kp_override is not None
+        if self.overrides:
+            self._kp_over = np.asarray(kp_override, dtype=float).copy()
+            self._kd_over = np.asarray(kd_override, dtype=float).copy()
+            self._q_over_port = self.DeclareVectorInputPort("q_override", nu)
+            self._v_over_port = self.DeclareVectorInputPort("v_override", nu)
+            self._mask_port = self.DeclareVectorInputPort("override", nu)
         self.DeclareVectorOutputPort("q_ref", nu, self._calc_q)
         self.DeclareVectorOutputPort("v_ref", nu, self._calc_v)
+        self.DeclareVectorOutputPort("kp", nu, self._calc_kp)
+        self.DeclareVectorOutputPort("kd", nu, self._calc_kd)
 
     @staticmethod
     def select(q_nominal, v_nominal, q_frozen) -> tuple[np.ndarray, np.ndarray]:
+        """(q_ref, v_ref) of the paper: frozen where a chain touched, nominal elsewhere."""
         frozen = ~np.isnan(q_frozen)
         return (np.where(frozen, q_frozen, q_nominal), np.where(frozen, 0.0, v_nominal))
+
+    def _mask(self, context):
+        return self._mask_port.Eval(context) > 0.5 if self.overrides else None
 
     def _calc_q(self, context, output) -> None:
         q, _ = self.select(self._q_port.Eval(context), self._v_port.Eval(context),
                            self._frozen_port.Eval(context))
-        output.SetFromVector(q)
+        mask = self._mask(context)
+        output.SetFromVector(q if mask is None else
+                             np.where(mask, self._q_over_port.Eval(context), q))
 
     def _calc_v(self, context, output) -> None:
         _, v = self.select(self._q_port.Eval(context), self._v_port.Eval(context),
                            self._frozen_port.Eval(context))
-        output.SetFromVector(v)
+        mask = self._mask(context)
+        output.SetFromVector(v if mask is None else
+                             np.where(mask, self._v_over_port.Eval(context), v))
+
+    def _calc_kp(self, context, output) -> None:
+        kp = self._kp_port.Eval(context)
+        mask = self._mask(context)
+        output.SetFromVector(kp if mask is None else np.where(mask, self._kp_over, kp))
+
+    def _calc_kd(self, context, output) -> None:
+        kd = self._kd_port.Eval(context)
+        mask = self._mask(context)
+        output.SetFromVector(kd if mask is None else np.where(mask, self._kd_over, kd))
 
 
 class GainController(TickedController):
@@ -77,8 +118,9 @@ class GainController(TickedController):
     Subclasses implement ``gains(context, discrete_state, impact_times) -> (kp, kd)``."""
 
     def __init__(self, robot: Robot, kp_stiff: np.ndarray, kd_stiff: np.ndarray,
-                 period: float, impact_tick_step: float | None = None):
-        super().__init__(len(robot.impact_bodies), period, impact_tick_step)
+                 period: float, impact_tick_step: float | None = None,
+                 impact_window: float = 0.0):
+        super().__init__(len(robot.impact_bodies), period, impact_tick_step, impact_window)
         self.robot = robot
         self.kp_stiff = np.asarray(kp_stiff, dtype=float).copy()
         self.kd_stiff = np.asarray(kd_stiff, dtype=float).copy()

@@ -1,0 +1,81 @@
+"""Do two runs of a campaign agree? Outcomes per method, fall by fall.
+
+    python benchmarks/compare_campaigns.py A_DIR B_DIR [--methods adaptive]
+
+Matches the runs of two campaign folders by (family, sample, method): the same fall drawn
+from the same campaign file, whatever else changed (the code, the solver, the plant step,
+an option under study). For each method, prints the fraction of matched falls whose
+outcome agrees: toppled, any stop arrival, any leg or torso stop arrival, head contact,
+torso contact, a QP failure; then the medians of the main metrics in each folder. This is
+how a change that must not change results is checked against the fall suite
+(docs/performance.md, docs/fall_suite.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+OUTCOMES = {
+    "toppled": lambda d: d["toppled"],
+    "stop arrival": lambda d: pd.to_numeric(d["stop_arrivals"]) > 0,
+    "leg/torso stop arrival": lambda d: pd.to_numeric(d["stop_arrivals_legs_torso"]) > 0,
+    "head contact": lambda d: d["head_contact"],
+    "torso contact": lambda d: d["torso_contact"],
+    "QP failure": lambda d: (pd.to_numeric(d.get("qp_failures", 0)).fillna(0)
+                             + pd.to_numeric(d.get("preimpact_qp_failures", 0)).fillna(0)) > 0,
+}
+METRICS = ("peak_imu_accel_z_filtered_mps2", "peak_imu_accel_z_filtered_after_10ms_mps2",
+           "max_torque_ratio", "final_torso_tilt_rad")
+
+
+def load(folder: Path) -> pd.DataFrame:
+    df = pd.read_parquet(folder / "results.parquet")
+    return df[df["status"] == "ok"].set_index(["family", "sample", "method"])
+
+
+def compare(a: pd.DataFrame, b: pd.DataFrame, methods=None) -> str:
+    common = a.index.intersection(b.index)
+    a, b = a.loc[common], b.loc[common]
+    methods = methods or list(dict.fromkeys(common.get_level_values("method")))
+    lines = ["| method | falls | " + " | ".join(OUTCOMES) + " |",
+             "|---|---|" + "---|" * len(OUTCOMES)]
+    for method in methods:
+        am = a.xs(method, level="method")
+        bm = b.xs(method, level="method")
+        cells = []
+        for fn in OUTCOMES.values():
+            x, y = fn(am), fn(bm)
+            both = x.notna() & y.notna()
+            same = (x[both].astype(bool) == y[both].astype(bool))
+            cells.append(f"{same.mean() * 100:.0f} % ({int(same.sum())}/{int(both.sum())})"
+                         if both.any() else "–")
+        lines.append(f"| {method} | {len(am)} | " + " | ".join(cells) + " |")
+    lines += ["", "| method | metric | median A | median B |", "|---|---|---|---|"]
+    for method in methods:
+        am = a.xs(method, level="method")
+        bm = b.xs(method, level="method")
+        for col in METRICS:
+            if col in am and col in bm:
+                lines.append(f"| {method} | {col} | {pd.to_numeric(am[col]).median():.3f} | "
+                             f"{pd.to_numeric(bm[col]).median():.3f} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("a", type=Path)
+    p.add_argument("b", type=Path)
+    p.add_argument("--methods", help="comma-separated (default: all in both)")
+    args = p.parse_args()
+    a, b = load(args.a), load(args.b)
+    print(f"A = {args.a} ({len(a)} runs ok), B = {args.b} ({len(b)} runs ok), "
+          f"{len(a.index.intersection(b.index))} matched\n")
+    print(compare(a, b, args.methods.split(",") if args.methods else None))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

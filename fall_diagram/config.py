@@ -464,6 +464,36 @@ class AdaptiveConfig:
 
 
 @dc.dataclass
+class FlightConfig:
+    # In a feet-first flight (nothing has touched yet, nothing touches, the CoM descends
+    # faster than min_descent_speed), a contactless whole-body QP places the soles where
+    # the robot can stand on them at touchdown: level, flat, and with their centre under
+    # the capture point it will have just after the impact, c + capture_point_gain * v /
+    # (omega + V / h) horizontally (h: CoM height over the soles in the initial posture,
+    # omega = sqrt(g / h), V: the predicted vertical touchdown speed; docs/method.md), at
+    # the initial posture's offsets from the CoM. For every method: it precedes the gains, as the
+    # pre-impact stage does (beyond the paper; docs/method.md, "Phases").
+    enabled: bool = True
+    min_descent_speed: float = 0.3
+    # Feet first only: the waist's z axis within this angle (rad) of the vertical.
+    max_tilt: float = 0.35
+    capture_point_gain: float = 1.0
+    # Sole centre relative to the CoM (3 rows per sole).
+    foot_kp: float = 300.0
+    foot_weight: float = 10.0
+    # Sole's z axis up.
+    flat_kp: float = 300.0
+    flat_weight: float = 10.0
+    # Every joint lightly towards the nominal posture (the initial one in a drop).
+    posture_kp: float = 10.0
+    posture_weight: float = 0.1
+    # The flight QP (the pre-impact QP's options; it runs at controller.control_period).
+    # Its joints stay 0.2 rad inside their limits: the touchdown then bends them further.
+    qp: PreImpactQpConfig = dc.field(
+        default_factory=lambda: PreImpactQpConfig(joint_limit_margin=0.2))
+
+
+@dc.dataclass
 class ControllerConfig:
     # Gain strategy: stiff | oneshot | zero | adaptive.
     method: str = "stiff"
@@ -481,6 +511,8 @@ class ControllerConfig:
     # The pre-impact stage (paper IV-C): reshaping tasks in the whole-body QP, for every
     # method, from the detected fall until each chain's impact.
     reshaping: ReshapingConfig = dc.field(default_factory=ReshapingConfig)
+    # A feet-first flight (a drop): the soles placed for the touchdown, every method.
+    flight: FlightConfig = dc.field(default_factory=FlightConfig)
     # The adaptive method (paper section V): its gain QP and the bounds of its gains.
     adaptive: AdaptiveConfig = dc.field(default_factory=AdaptiveConfig)
 

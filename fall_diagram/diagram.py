@@ -32,6 +32,7 @@ from fall_diagram.robot import IMU_BODY, IMU_OFFSET, SOLE_FRAMES, Robot, default
 from fall_diagram.scenario import Scenario, ScenarioError, resolve_path
 from fall_diagram.systems.adaptive_controller import AdaptiveGains
 from fall_diagram.systems.fall_detector import FallDetector
+from fall_diagram.systems.flight import FlightController
 from fall_diagram.systems.gain_controllers import BaselineGains, CommandSelector, GainController
 from fall_diagram.systems.impact_monitor import ImpactMonitor
 from fall_diagram.systems.kinematics import RobotKinematics
@@ -63,6 +64,7 @@ class FallDiagram:
     rest: RestDetector | None = None
     preimpact: PreImpactController | None = None  # the pre-impact stage (paper IV-C)
     stance: StanceController | None = None  # adaptive: standing after a landing
+    flight: FlightController | None = None  # a feet-first flight: soles placed for touchdown
     meshcat: Meshcat | None = None
     visualizer: MeshcatVisualizer | None = None
 
@@ -321,6 +323,21 @@ def MakeFallDiagram(
         v_nominal = builder.AddNamedSystem(
             "v_init", ConstantVectorSource(np.zeros(robot.nu))).get_output_port()
 
+    # a feet-first flight (a drop): the soles placed for the touchdown, every method
+    flight = None
+    if c.flight.enabled:
+        flight = builder.AddNamedSystem("flight", FlightController(
+            robot, c.flight, q_init, kp_stiff, kd_stiff, c.control_period, step,
+            c.impact_force_threshold, dt, scenario.environment.floor_height))
+        builder.Connect(monitor.GetOutputPort("impact_times"), flight.GetInputPort("impact_times"))
+        builder.Connect(kin, flight.GetInputPort("kinematics"))
+        builder.Connect(monitor.GetOutputPort("contact_forces"),
+                        flight.GetInputPort("contact_forces"))
+        builder.Connect(q_nominal, flight.GetInputPort("q_upstream"))
+        builder.Connect(v_nominal, flight.GetInputPort("v_upstream"))
+        q_nominal = flight.GetOutputPort("q_nominal")
+        v_nominal = flight.GetOutputPort("v_nominal")
+
     # the post-impact stage (paper V): the method's gains; for adaptive, after a feet-first
     # landing, the stance controller (beyond the paper)
     gains = builder.AddNamedSystem("gains", _make_gains(robot, scenario, method))
@@ -419,6 +436,10 @@ def MakeFallDiagram(
         sink = LogVectorOutput(preimpact.GetOutputPort("preimpact_status"), builder, dt)
         sink.set_name("log_preimpact_status")
         loggers["preimpact_status"] = sink
+    if flight is not None:
+        sink = LogVectorOutput(flight.GetOutputPort("flight_status"), builder, dt)
+        sink.set_name("log_flight_status")
+        loggers["flight_status"] = sink
     if stance is not None:
         sink = LogVectorOutput(stance.GetOutputPort("stance_status"), builder, dt)
         sink.set_name("log_stance_status")
@@ -441,5 +462,5 @@ def MakeFallDiagram(
         diagram=diagram, plant=plant, scene_graph=scene_graph, robot=robot, gains=gains,
         monitor=monitor, pd=pd, loggers=loggers, scenario=scenario, method=method, x0=x0,
         surfaces=surfaces, detector=detector, rest=rest, preimpact=preimpact, stance=stance,
-        meshcat=meshcat, visualizer=visualizer,
+        flight=flight, meshcat=meshcat, visualizer=visualizer,
     )

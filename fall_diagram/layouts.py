@@ -141,6 +141,14 @@ def landing_layout(hands) -> VectorLayout:
                                            for k, w, d in LANDING_HAND_FIELDS])
 
 # StanceController's stance_status.
+# FlightController's flight_status.
+FLIGHT_STATUS = VectorLayout("flight_status", [
+    ("active", 1, 0.0),  # 1 while the flight QP places the soles (its references apply)
+    ("ticks", 1, 0.0),  # flight QP ticks
+    ("failures", 1, 0.0),  # failed flight ticks (the last references are held)
+    ("tick_ms", 1, 0.0),  # last tick: the whole PreImpactQp.solve() call
+])
+
 STANCE_STATUS = VectorLayout("stance_status", [
     ("active", 1, 0.0),  # 1 while the stance (balance) controller has the whole body
     ("started_at", 1, -1.0),  # time (s) the stance started, -1 before

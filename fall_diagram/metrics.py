@@ -7,6 +7,7 @@ import numpy as np
 from fall_diagram.landing import HANDS
 from fall_diagram.layouts import (
     FALL_STATE,
+    FLIGHT_STATUS,
     PREIMPACT_STATUS,
     QP_STATUS,
     REST_STATE,
@@ -171,6 +172,11 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     m["landed_standing"] = landed_standing(m)
     # The stance's keys are in every run's metrics (a campaign's table has one set of
     # columns): no stance controller, or none that started, is None / 0.
+    m.update(flight_qp_ticks=0, flight_qp_failures=0)
+    if "flight_status" in logs and len(logs["flight_status"]):
+        fl = logs["flight_status"][-1]
+        m["flight_qp_ticks"] = int(FLIGHT_STATUS.get(fl, "ticks"))
+        m["flight_qp_failures"] = int(FLIGHT_STATUS.get(fl, "failures"))
     m.update(stance_started_s=None, stance_ended_by_impact=None, stance_qp_ticks=0,
              stance_qp_failures=0, stance_airborne_ticks=0)
     if "stance_status" in logs and len(logs["stance_status"]):

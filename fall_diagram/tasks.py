@@ -633,6 +633,38 @@ class ComTask(Task):
                         g_dot=J @ plant.GetVelocities(context))
 
 
+class ComRelativePositionTask(ComTask):
+    """A body point's position relative to the centre of mass: g = (p - c) - d* (world,
+    3 rows), J = J_p - J_com, Jdot_v = a_p - a_com.
+
+    In flight the CoM's acceleration is gravity whatever the joints do, so this is how a
+    contactless QP places a foot where the CoM will be at touchdown (``FlightController``).
+    ``set_target(d)`` gives the offset d* (world)."""
+
+    default_name = "com_relative_position"
+
+    def __init__(self, frame, p_B, offset_W=(0.0, 0.0, 0.0), model_instances=None, **kw):
+        super().__init__(np.zeros(3), axes=(0, 1, 2), model_instances=model_instances, **kw)
+        self.frame = _FrameRef(frame)
+        self.p_B = _vec3(p_B, "p_B")
+        self.offset_W = _vec3(offset_W, "offset_W")
+
+    def set_target(self, offset_W) -> None:
+        self.offset_W = _vec3(offset_W, "offset_W")
+
+    def evaluate(self, plant, context) -> TaskTerm:
+        com = super().evaluate(plant, context)  # target_W stays 0: g = c
+        F = self.frame.get(plant)
+        W = plant.world_frame()
+        p_W = plant.CalcPointsPositions(context, F, self.p_B.reshape(3, 1), W).reshape(3)
+        Jp = plant.CalcJacobianTranslationalVelocity(context, _kV, F, self.p_B, W, W)
+        a_vp = plant.CalcBiasTranslationalAcceleration(context, _kV, F, self.p_B, W, W)
+        J = Jp - com.J
+        return TaskTerm(g=p_W - com.g - self.offset_W, J=J,
+                        Jdot_v=a_vp.reshape(3) - com.Jdot_v,
+                        g_dot=J @ plant.GetVelocities(context))
+
+
 class CapturePointTask(ComTask):
     """Horizontal CoM acceleration from a capture-point law whose ZMP stays in the support.
 

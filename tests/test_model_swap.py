@@ -22,7 +22,8 @@ def test_renamed_model_runs_with_name_map(tmp_path):
     text = "\n".join(f"      {k}: {v}" for k, v in name_map.items())
     (tmp_path / "s.yaml").write_text(
         "swap:\n  duration: 0.6\n  recording: {enabled: false}\n"
-        "  initial: {joint_positions: {R_KNEE_P: 0.3, L_KNEE_P: 0.3}}\n"
+        "  initial: {joint_positions: {R_HIP_P: -0.15, R_KNEE_P: 0.3, R_ANKLE_P: -0.15,\n"
+        "                              L_HIP_P: -0.15, L_KNEE_P: 0.3, L_ANKLE_P: -0.15}}\n"
         "  model:\n    file: other.urdf\n    name_map:\n" + text + "\n"
     )
     s = load_scenario(tmp_path / "s.yaml")

@@ -10,6 +10,7 @@ from pydrake.multibody.plant import MultibodyPlant
 
 from fall_diagram.robot import make_parser
 from fall_diagram.tasks import (
+    ComRelativePositionTask,
     ComTask,
     PostureTask,
     RelativeDistanceTask,
@@ -146,6 +147,17 @@ def test_posture_fd(hrp4):
 def test_com_fd(hrp4):
     check_task_fd(hrp4, ComTask([0.1, 0.0, 0.6]))
     check_task_fd(hrp4, ComTask([0.1, 0.0, 0.6], axes=(0, 1), model_instances=["hrp4"]))
+
+
+def test_com_relative_position_fd_and_value(hrp4):
+    task = ComRelativePositionTask("r_sole", [0.02, 0.01, 0.0], [0.0, -0.08, -0.8],
+                                   model_instances=["hrp4"])
+    check_task_fd(hrp4, task)
+    ctx = hrp4.CreateDefaultContext()
+    p = hrp4.GetFrameByName("r_sole").CalcPoseInWorld(ctx) @ np.array([0.02, 0.01, 0.0])
+    c = hrp4.CalcCenterOfMassPositionInWorld(ctx)
+    np.testing.assert_allclose(task.evaluate(hrp4, ctx).g, p - c - [0.0, -0.08, -0.8],
+                               atol=1e-12)
 
 
 # --------------------------------------------------------------------------------------

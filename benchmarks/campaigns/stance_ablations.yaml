@@ -1,0 +1,56 @@
+# Stance ablations over the fall suite's 100 drops (same seed: the same falls in every
+# family), adaptive only. docs/reproduction.md, "Stance ablations", has the numbers:
+#   fall-diagram sweep benchmarks/campaigns/stance_ablations.yaml --workers 2 --out out/stance_ablations
+stance_ablations:
+  methods: [adaptive]
+  duration: 7.0
+  run_time_limit: 600.0
+  families:
+  # the defaults (the fall suite's adaptive drops)
+  - name: default
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 100
+    seed: 1
+    set: {}
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
+  # the paper's gain QP for the whole landing
+  - name: stance_off
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 100
+    seed: 1
+    set: {controller.adaptive.stance.enabled: false}
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
+  # after 20 ms, the stiff PD back to the frozen posture
+  - name: stiffen
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 100
+    seed: 1
+    set: {controller.adaptive.stance.mode: stiffen}
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
+  # the stance starts after 50 ms and once the CoM has stopped descending
+  - name: long_absorb
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 100
+    seed: 1
+    set: {controller.adaptive.stance.absorb_time: 0.05, controller.adaptive.stance.absorbed_com_velocity: -0.05}
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}

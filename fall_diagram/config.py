@@ -475,7 +475,8 @@ class FlightConfig:
     # pre-impact stage does (beyond the paper; docs/method.md, "Phases").
     enabled: bool = True
     min_descent_speed: float = 0.3
-    # Feet first only: the waist's z axis within this angle (rad) of the vertical.
+    # Feet first only: the waist's z axis within this angle (rad) of the vertical when the
+    # flight starts (then it goes on to the touchdown).
     max_tilt: float = 0.35
     capture_point_gain: float = 1.0
     # Sole centre relative to the CoM (3 rows per sole).

@@ -147,6 +147,7 @@ FLIGHT_STATUS = VectorLayout("flight_status", [
     ("ticks", 1, 0.0),  # flight QP ticks
     ("failures", 1, 0.0),  # failed flight ticks (the last references are held)
     ("tick_ms", 1, 0.0),  # last tick: the whole PreImpactQp.solve() call
+    ("over", 1, 0.0),  # 1 once anything has touched: no flight from then on
 ])
 
 STANCE_STATUS = VectorLayout("stance_status", [

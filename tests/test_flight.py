@@ -8,12 +8,14 @@ import functools
 import numpy as np
 import pytest
 
+
 @functools.lru_cache(maxsize=None)
 def tilted_run(method: str, flight: bool, duration: float):
     """A 0.6 m drop released tilted back by 0.08 rad and rolled by 0.04 rad, moving back
     and sideways: with the posture held, one heel lands first, 8 cm behind where the CoM
     can be caught."""
     from conftest import drop_scenario
+
     from fall_diagram.simulate import run
 
     s = drop_scenario(duration)  # the paper's drop posture

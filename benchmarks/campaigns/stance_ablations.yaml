@@ -1,23 +1,12 @@
 # Stance ablations over the fall suite's 100 drops (same seed: the same falls in every
-# family), adaptive only. docs/reproduction.md, "Stance ablations", has the numbers:
+# family, and the same as the suite's `drops`, whose adaptive rows are the defaults),
+# adaptive only. docs/reproduction.md, "Stance ablations", has the numbers:
 #   fall-diagram sweep benchmarks/campaigns/stance_ablations.yaml --workers 2 --out out/stance_ablations
 stance_ablations:
   methods: [adaptive]
   duration: 7.0
   run_time_limit: 600.0
   families:
-  # the defaults (the fall suite's adaptive drops)
-  - name: default
-    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
-    samples: 100
-    seed: 1
-    set: {}
-    random:
-      drop_height: {uniform: [0.3, 1.5]}
-      base_tilt: {uniform: [0.0, 0.15]}
-      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
-      base_speed: {uniform: [0.0, 0.8]}
-      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
   # the paper's gain QP for the whole landing
   - name: stance_off
     scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}

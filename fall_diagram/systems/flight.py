@@ -33,7 +33,7 @@ class FlightController(TickedController):
         - v_nominal
         - flight_status
 
-    In flight (no impact body has touched yet, nothing touches, the CoM descends faster
+    In flight (nothing has touched anything since the start, the CoM descends faster
     than ``min_descent_speed`` and the waist is within ``max_tilt`` of upright) each tick solves ``PreImpactQp`` without contacts. Tasks:
     each sole's centre at an offset from the CoM, the offset it has in the initial posture
     with the waist upright (turned by the waist's yaw), shifted horizontally by
@@ -145,13 +145,17 @@ class FlightController(TickedController):
         output.SetFromVector(self._plan(context)[1] if self._active(context)
                              else self._v_up.Eval(context))
 
-    def in_flight(self, kinematics, impact_times, forces) -> bool:
+    def in_flight(self, kinematics, impact_times, forces, started: bool = False) -> bool:
         """Nothing has touched yet, nothing touches, the CoM descends faster than
-        min_descent_speed and the waist is within max_tilt of upright (feet first)."""
+        min_descent_speed and, to start, the waist is within max_tilt of upright (feet
+        first). Once started the flight goes on to the touchdown: the waist's tilt changes
+        as the legs swing, and dropping the placement mid-air would jump the references."""
         if np.any(impact_times >= 0) or np.any(forces > self._threshold):
             return False
         if kinematics.com_velocity()[2] >= -self.config.min_descent_speed:
             return False
+        if started:
+            return True
         R = kinematics.plant.EvalBodyPoseInWorld(kinematics.context,
                                                  self.robot.root).rotation().matrix()
         return bool(R[2, 2] > np.cos(self.config.max_tilt))
@@ -181,7 +185,17 @@ class FlightController(TickedController):
         status = context.get_discrete_state(self._status_index).get_value().copy()
         kinematics = self._kinematics_port.Eval(context)
         forces = self._forces_port.Eval(context)
-        if not kinematics.finite or not self.in_flight(kinematics, impact_times, forces):
+        if FLIGHT_STATUS.get(status, "over") > 0.5:
+            return
+        if np.any(impact_times >= 0) or np.any(forces > self._threshold):
+            # the first contact (a touchdown, or a robot standing from the start) ends the
+            # flight stage for good: a robot pushed off its feet is the pre-impact stage's
+            discrete_state.get_mutable_vector(self._status_index).SetFromVector(
+                FLIGHT_STATUS.pack(status, active=0.0, over=1.0))
+            return
+        started = FLIGHT_STATUS.get(status, "active") > 0.5
+        if not kinematics.finite or not self.in_flight(kinematics, impact_times, forces,
+                                                       started):
             discrete_state.get_mutable_vector(self._status_index).SetFromVector(
                 FLIGHT_STATUS.pack(status, active=0.0))
             return

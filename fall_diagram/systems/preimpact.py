@@ -40,7 +40,7 @@ class PreImpactController(TickedController):
     SceneGraph's ``query``), references that make the stiff PD give the QP's torque at the
     tick (``Reshaper.step``). A failed tick holds the last references and counts in
     ``preimpact_status`` (``layouts.PREIMPACT_STATUS``). The post-impact stage decides,
-    chain by chain, where these references apply (``ReferenceSelector``): a chain that has
+    chain by chain, where these references apply (``CommandSelector``): a chain that has
     touched holds its frozen posture instead. It ticks with the gain controllers (every
     control period, and at the first plant step after a new impact), reading the inputs
     of the same instant; the two stages share no tick and no state (docs/method.md).

@@ -327,7 +327,7 @@ def MakeFallDiagram(
     flight = None
     if c.flight.enabled:
         flight = builder.AddNamedSystem("flight", FlightController(
-            robot, c.flight, q_init, kp_stiff, kd_stiff, c.control_period, step,
+            robot, c.flight, q_init, kp_stiff, c.control_period, step,
             c.impact_force_threshold, dt, scenario.environment.floor_height))
         builder.Connect(monitor.GetOutputPort("impact_times"), flight.GetInputPort("impact_times"))
         builder.Connect(kin, flight.GetInputPort("kinematics"))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import Value
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import BasicVector, EventStatus
 
 from fall_diagram.config import FlightConfig
@@ -34,7 +34,8 @@ class FlightController(TickedController):
         - flight_status
 
     In flight (nothing has touched anything since the start, the CoM descends faster
-    than ``min_descent_speed`` and the waist is within ``max_tilt`` of upright) each tick solves ``PreImpactQp`` without contacts. Tasks:
+    than ``min_descent_speed`` and, when it starts, the waist is within ``max_tilt`` of
+    upright) each tick solves ``PreImpactQp`` without contacts. Tasks:
     each sole's centre at an offset from the CoM, the offset it has in the initial posture
     with the waist upright (turned by the waist's yaw), shifted horizontally by
     ``capture_point_gain * v / (omega + V / h)``, so that the soles land level, under the
@@ -62,7 +63,7 @@ class FlightController(TickedController):
     """
 
     def __init__(self, robot: Robot, config: FlightConfig, q_init: np.ndarray,
-                 kp_stiff: np.ndarray, kd_stiff: np.ndarray, period: float,
+                 kp_stiff: np.ndarray, period: float,
                  impact_tick_step: float | None, contact_threshold: float,
                  plant_step: float, floor_height: float):
         super().__init__(len(robot.impact_bodies), period, impact_tick_step)
@@ -73,7 +74,6 @@ class FlightController(TickedController):
         self.robot = robot
         self.config = c = config
         self.kp = np.asarray(kp_stiff, dtype=float)
-        self.kd = np.asarray(kd_stiff, dtype=float)
         self._threshold = float(contact_threshold)
         nu = robot.nu
         self._kinematics_port = self.DeclareAbstractInputPort("kinematics", Value[object]())
@@ -100,11 +100,14 @@ class FlightController(TickedController):
         plant.SetFreeBodyPose(ctx, robot.root, RigidTransform())
         com = plant.CalcCenterOfMassPositionInWorld(ctx, [robot.model_instance])
         self._offsets = {}
+        self._corners = {}  # per sole: (its frame, its corners in that frame, 3 x n)
         self.feet, self.flat = {}, {}
         for k in self._soles:
             body = robot.impact_bodies[k]
             frame = robot.frame(body.body)
-            centre = np.mean([p.p_BC for p in robot.contact_points(k)], axis=0)
+            corners = np.array([p.p_BC for p in robot.contact_points(k)])
+            self._corners[k] = (frame, corners.T)
+            centre = corners.mean(axis=0)
             p_W = frame.CalcPoseInWorld(ctx) @ centre
             self._offsets[k] = p_W - com
             self.feet[k] = ComRelativePositionTask(
@@ -145,13 +148,11 @@ class FlightController(TickedController):
         output.SetFromVector(self._plan(context)[1] if self._active(context)
                              else self._v_up.Eval(context))
 
-    def in_flight(self, kinematics, impact_times, forces, started: bool = False) -> bool:
-        """Nothing has touched yet, nothing touches, the CoM descends faster than
-        min_descent_speed and, to start, the waist is within max_tilt of upright (feet
-        first). Once started the flight goes on to the touchdown: the waist's tilt changes
-        as the legs swing, and dropping the placement mid-air would jump the references."""
-        if np.any(impact_times >= 0) or np.any(forces > self._threshold):
-            return False
+    def in_flight(self, kinematics, started: bool) -> bool:
+        """(Nothing having touched yet:) the CoM descends faster than min_descent_speed
+        and, to start, the waist is within max_tilt of upright (feet first). Once started
+        the flight goes on to the touchdown: the waist's tilt changes as the legs swing,
+        and dropping the placement mid-air would jump the references."""
         if kinematics.com_velocity()[2] >= -self.config.min_descent_speed:
             return False
         if started:
@@ -164,9 +165,7 @@ class FlightController(TickedController):
         """Each sole centre's offset from the CoM for this tick (world)."""
         R = kinematics.plant.EvalBodyPoseInWorld(
             kinematics.context, self.robot.root).rotation().matrix()
-        yaw = float(np.arctan2(R[1, 0], R[0, 0]))
-        cy, sy = np.cos(yaw), np.sin(yaw)
-        Rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+        Rz = RotationMatrix.MakeZRotation(float(np.arctan2(R[1, 0], R[0, 0]))).matrix()
         shift = np.zeros(3)
         shift[:2] = self.config.capture_point_gain * kinematics.com_velocity()[:2] / (
             self.omega + self.touchdown_speed(kinematics) / self.height)
@@ -176,8 +175,8 @@ class FlightController(TickedController):
         """The CoM's vertical speed at touchdown, predicted ballistically from the lowest
         sole corner's height over the floor."""
         ctx = kinematics.context
-        z = min(float((self.robot.frame(self.robot.impact_bodies[k].body).CalcPoseInWorld(ctx)
-                       @ p.p_BC)[2]) for k in self._soles for p in self.robot.contact_points(k))
+        z = min(float((frame.CalcPoseInWorld(ctx) @ corners)[2].min())
+                for frame, corners in self._corners.values())
         vz = float(kinematics.com_velocity()[2])
         return float(np.sqrt(vz * vz + 2.0 * self.gravity * max(z - self._floor, 0.0)))
 
@@ -194,8 +193,7 @@ class FlightController(TickedController):
                 FLIGHT_STATUS.pack(status, active=0.0, over=1.0))
             return
         started = FLIGHT_STATUS.get(status, "active") > 0.5
-        if not kinematics.finite or not self.in_flight(kinematics, impact_times, forces,
-                                                       started):
+        if not kinematics.finite or not self.in_flight(kinematics, started):
             discrete_state.get_mutable_vector(self._status_index).SetFromVector(
                 FLIGHT_STATUS.pack(status, active=0.0))
             return
@@ -217,10 +215,7 @@ class FlightController(TickedController):
                                                q + tau / np.maximum(self.kp, 1e-9), v, qdd]))
             status = FLIGHT_STATUS.pack(status, active=1.0)
         else:  # hold still where the last plan ends (the upstream posture before the first)
-            if FLIGHT_STATUS.get(status, "active") < 0.5:
-                q_end = self._q_up.Eval(context)
-            else:
-                q_end = self._plan(context)[0]
+            q_end = self._plan(context)[0] if started else self._q_up.Eval(context)
             plan.SetFromVector(np.concatenate([[context.get_time()], q_end, np.zeros(2 * nu)]))
             status = FLIGHT_STATUS.pack(status, active=1.0,
                                         failures=FLIGHT_STATUS.get(status, "failures") + 1)

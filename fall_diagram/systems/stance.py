@@ -44,11 +44,15 @@ class StanceController(TickedController):
     Feet first: the impact bodies that have touched are soles only, and no other robot
     body (head, torso, pelvis, elbows...) touches anything. The stance starts
     ``absorb_time`` after the first impact (and, with ``absorbed_com_velocity``, once the
-    CoM has stopped descending for ``absorbed_hold``). From then on, every tick solves the stance QP (``PreImpactQp`` with the touching sole corners as
-    contacts, all four corners of each loaded sole): the CoM horizontally over the centre
-    of both soles and vertically at its height when the stance started, the torso's z axis up, every joint lightly
+    CoM has stopped descending for ``absorbed_hold``). From then on every tick solves the
+    stance QP (``PreImpactQp`` with all four corners of each loaded sole as contacts): the
+    horizontal CoM by the capture-point law (``tasks.CapturePointTask``: a ZMP inside the
+    loaded soles that drives the capture point to the centre of both soles), the CoM's
+    height held where the stance started, the torso's z axis up, every joint lightly
     towards the posture frozen at the impact (the initial one for joints that did not
-    impact), and a sole in the air down flat onto the floor (a landing on one foot).
+    impact), and a sole in the air down flat onto the floor (a landing on one foot). With
+    no sole loaded (a bounce) the QP has no contacts and brings the posture back for the
+    next touchdown.
     ``q_stance``, ``v_stance`` make the stiff PD give the QP's torque at the tick
     (``reshaping.torque_references``); ``stance`` is 1 for every motor while the stance
     runs (``CommandSelector`` then applies these references with the stiff gains). A new

@@ -98,3 +98,25 @@ def test_upright_drop_at_rest_is_unchanged():
     np.testing.assert_allclose(on.logs["state"][:k], off.logs["state"][:k], atol=1e-6)
     assert on.metrics["peak_imu_accel_z_filtered_mps2"] == pytest.approx(
         off.metrics["peak_imu_accel_z_filtered_mps2"], rel=1e-4)
+
+
+def test_chains_that_do_not_touch_keep_the_flight_posture():
+    """At the touchdown the flight ends; the motors whose chain has not touched keep the
+    reference the flight gave them (no jump back to the initial posture, which a stiff PD
+    would chase at its torque limit through the whole landing)."""
+    r = tilted_run("stiff", True, 1.0)
+    robot, logs = r.fall.robot, r.logs
+    t, q_ref = logs["t"], logs["q_ref"]
+    impacts = logs["impact_times"][-1]
+    first = float(impacts[impacts >= 0].min())
+    touched = [k for k in range(len(impacts)) if 0 <= impacts[k] < first + 0.005]
+    free = sorted(set(range(robot.nu)) - set(robot.chain_motors_of_bodies(touched)))
+    assert free, "every chain touched within 5 ms: nothing to check"
+    k = int(np.searchsorted(t, first))
+    before, after = q_ref[k - 1, free], q_ref[k + 5:k + 30, free]
+    moved = np.abs(before - q_ref[0, free]).max()
+    assert moved > 0.02, f"the flight moved the free chains by only {moved:.3f} rad"
+    jump = np.abs(after - before).max()
+    assert jump < 0.2 * moved, (
+        f"free chains' references jump by {jump:.3f} rad at the touchdown "
+        f"(the flight had moved them by {moved:.3f} rad)")

@@ -54,9 +54,15 @@ class FlightController(TickedController):
     q_ref(t) = q_k + tau/Kp + v_k dt + qdd dt^2 / 2 and v_ref(t) = v_k + qdd dt, so that
     along the plan the stiff PD gives the QP's torque tau: with a held reference, the PD's
     Kp v dt would brake every moving joint (in the air the torques the QP asks for are a
-    few N m, less than that error). Outside a flight, and from the first impact on, the
-    outputs are the upstream references (the pre-impact stage's, or the initial posture),
-    unchanged (direct feedthrough). A failed tick holds the last references.
+    few N m, less than that error). Before a flight the outputs are the upstream
+    references (the pre-impact stage's, or the initial posture), unchanged (direct
+    feedthrough). When a flight ends (the first impact's tick, or the CoM no longer
+    descending) the upstream references take over with the flight's last offset from them,
+    q_up + (q_plan(t_end) - q_up(t_end)), v_up: the chains that have not touched keep the
+    posture the flight gave them instead of jumping back (a waist bent 0.33 rad to swing
+    the feet forward would otherwise be pulled back at the torque limit for the whole
+    landing; the touched chains hold their frozen posture anyway, paper V). A failed tick
+    holds the last references.
 
     A drop released upright at rest already has its soles at their targets: the flight QP
     then asks for no motion, and the paper's drop is unchanged.
@@ -85,6 +91,8 @@ class FlightController(TickedController):
         # the plan of the last tick: [t_k, q_k + tau/Kp, v_k, qdd_k] (per motor)
         self._plan_index = self.DeclareDiscreteState(
             np.concatenate([[0.0], np.asarray(q_init, dtype=float), np.zeros(2 * nu)]))
+        # after a flight: the flight's last reference minus the upstream one, per motor
+        self._offset_index = self.DeclareDiscreteState(np.zeros(nu))
         self.DeclareVectorOutputPort("q_nominal", nu, self._calc_q)
         self.DeclareVectorOutputPort("v_nominal", nu, self._calc_v)
         self.DeclareStateOutputPort("flight_status", self._status_index)
@@ -128,9 +136,13 @@ class FlightController(TickedController):
         return EventStatus.Succeeded()
 
     def _active(self, context) -> bool:
+        """The plan applies: from a flight tick to the tick that ends the flight (at most
+        one plant step after an impact)."""
         status = context.get_discrete_state(self._status_index).get_value()
-        return (FLIGHT_STATUS.get(status, "active") > 0.5
-                and not np.any(self.impact_times_port.Eval(context) >= 0))
+        return FLIGHT_STATUS.get(status, "active") > 0.5
+
+    def _offset(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._offset_index).get_value()
 
     def _plan(self, context) -> tuple[np.ndarray, np.ndarray]:
         """(q_ref, v_ref) at the context's time along the last tick's plan."""
@@ -142,7 +154,7 @@ class FlightController(TickedController):
 
     def _calc_q(self, context, output: BasicVector) -> None:
         output.SetFromVector(self._plan(context)[0] if self._active(context)
-                             else self._q_up.Eval(context))
+                             else self._q_up.Eval(context) + self._offset(context))
 
     def _calc_v(self, context, output: BasicVector) -> None:
         output.SetFromVector(self._plan(context)[1] if self._active(context)
@@ -186,16 +198,16 @@ class FlightController(TickedController):
         forces = self._forces_port.Eval(context)
         if FLIGHT_STATUS.get(status, "over") > 0.5:
             return
-        if np.any(impact_times >= 0) or np.any(forces > self._threshold):
+        started = FLIGHT_STATUS.get(status, "active") > 0.5
+        contact = bool(np.any(impact_times >= 0) or np.any(forces > self._threshold))
+        if contact or not kinematics.finite or not self.in_flight(kinematics, started):
             # the first contact (a touchdown, or a robot standing from the start) ends the
             # flight stage for good: a robot pushed off its feet is the pre-impact stage's
+            if started:  # hand over: the upstream references carry the flight's offset
+                discrete_state.get_mutable_vector(self._offset_index).SetFromVector(
+                    self._plan(context)[0] - self._q_up.Eval(context))
             discrete_state.get_mutable_vector(self._status_index).SetFromVector(
-                FLIGHT_STATUS.pack(status, active=0.0, over=1.0))
-            return
-        started = FLIGHT_STATUS.get(status, "active") > 0.5
-        if not kinematics.finite or not self.in_flight(kinematics, started):
-            discrete_state.get_mutable_vector(self._status_index).SetFromVector(
-                FLIGHT_STATUS.pack(status, active=0.0))
+                FLIGHT_STATUS.pack(status, active=0.0, over=1.0 if contact else 0.0))
             return
         for k, d in self.targets(kinematics).items():
             self.feet[k].set_target(d)

@@ -83,6 +83,12 @@ class GainQpConfig(QpSolverConfig):
     # previous tick's accelerations), K e_T + B edot_T inside the torque box (beyond the
     # paper: the gains are held between ticks while e and edot move).
     hold_torque_rows: bool = False
+    # With hold_torque_rows: the joint accelerations over the hold are uncertain by
+    # +- hold_acceleration_gain x the ones measured over the previous hold (|dv| / dt
+    # between the last two ticks, per joint): two rows per joint keep the torque within
+    # the limits at both ends of that interval (robust to the impact's deceleration, which
+    # the previous tick's model accelerations miss); None: the predicted row only.
+    hold_acceleration_gain: Optional[float] = None
     # vbar of eq. (11): bound on the contact-point velocity after one control period (m/s);
     # keep it below g * controller.control_period (0.049 m/s at 5 ms) or the QP may let the
     # robot fall through
@@ -112,6 +118,17 @@ class GainQpConfig(QpSolverConfig):
     k_max: Optional[float] = None
     # Upper bound on every B (Nm s/rad); None = unbounded (the authors' later code: 2000).
     b_max: Optional[float] = None
+    # Engagement floor on the selected joints, K / K_max >= engagement_floor (mode
+    # "stiffness"; mode "either": K / K_max + B / B_max, the gains over their bounds, or
+    # over k_scale, b_scale when unbounded), so that a joint whose chain has touched is
+    # never servo-off (K = B = 0; beyond the paper). With "stiffness" B stays free to fall
+    # to 0 when the joint turns (paper Fig. 5), and at the impact, where e ~ 0, the floor
+    # costs no torque: it is a least stiffness towards the pre-impact posture.
+    # Lowered per joint and tick so that each gain alone at the floor keeps its torque
+    # within 0.9 x the limit (at the tick, and at the hold's ends with hold_torque_rows):
+    # the rows never make the QP infeasible, and never force one gain. None = off.
+    engagement_floor: Optional[float] = None
+    engagement_mode: str = "stiffness"
     # Over-damping ratio c: B >= c K (s); None = off (the authors' later code: 0.1).
     overdamping_ratio: Optional[float] = None
     # Decision-variable scaling: k = K / k_scale (Nm/rad per unit).
@@ -457,8 +474,14 @@ class AdaptiveConfig:
     torso_weight: float = 10.0
     torso_kp: float = 50.0
     # The adaptive-gains QP (paper eqs. 10-15, docs/gain_qp.md); it runs at
-    # controller.control_period.
-    qp: GainQpConfig = dc.field(default_factory=GainQpConfig)
+    # controller.control_period. Beyond the paper, on by default (docs/method.md, "The
+    # torque over the hold, and no servo-off joint"; ablation: benchmarks/campaigns/
+    # gain_ablations.yaml): the torque bounded at the hold's ends for the accelerations
+    # measured over the last hold (hold_torque_rows, hold_acceleration_gain 1), and
+    # K >= 0.2 K_max on every selected joint (engagement_floor). The paper's QP:
+    # scenarios/drop_1m_paper_qp.yaml turns both off.
+    qp: GainQpConfig = dc.field(default_factory=lambda: GainQpConfig(
+        hold_torque_rows=True, hold_acceleration_gain=1.0, engagement_floor=0.2))
     # What follows the absorption of a feet-first landing (beyond the paper).
     stance: StanceConfig = dc.field(default_factory=StanceConfig)
 

@@ -16,7 +16,8 @@ coefficients lambda, by solving the QP of eqs. (10)-(15):
          tau_lo_NS <= H_NS qdd + C_NS - (J^T G)_NS lambda <= tau_hi_NS         (15)
          (-vbar - V_c)/dT <= J_c qdd + Jdot_c v <= (vbar - V_c)/dT             (11)
          -qdd_bar <= qdd <= qdd_bar, lambda >= 0, K >= 0, B >= 0               (13)
-         optional: K <= k_max, B <= b_max, B >= c K
+         optional: K <= k_max, B <= b_max, B >= c K,
+         K / K_max + B / B_max >= engagement floor
 
 Rows of (11) (config.contact_velocity_mode): "body" (default, the paper's S_M J with S_M =
 I: the 6D spatial velocity of each contact body at the centroid of its points), "3d"
@@ -132,7 +133,9 @@ class _Program(QpProgram):
             [] if reduced else [("floating", nF), ("selected", nS)],
             [("ns", 0 if reduced else nNS), ("tau_S", nS), ("cv", ncv),
              ("qdd_box", nv if reduced and o._qdd_box else 0), ("overdamping", od),
-             ("tau_hold", nS if cfg.hold_torque_rows else 0)],
+             ("tau_hold", (2 if cfg.hold_acceleration_gain is not None else 1) * nS
+              if cfg.hold_torque_rows else 0),
+             ("engaged", nS if cfg.engagement_floor is not None else 0)],
             build_id)
         sK, sB = cfg.k_scale, cfg.b_scale
         iS = np.arange(nS)
@@ -141,10 +144,17 @@ class _Program(QpProgram):
         self.k_cols, self.b_cols = ik.start + iS, ib.start + iS
         self.lb[self.ineq("tau_S")] = o.tau_lo_S
         self.ub[self.ineq("tau_S")] = o.tau_hi_S
-        self.hold_rows = self.ineq("tau_hold").start + iS
+        hold = self.ineq("tau_hold")
+        self.hold_rows = np.arange(hold.start, hold.stop).reshape(-1, nS)  # one row set per vertex
         if cfg.hold_torque_rows:
-            self.lb[self.ineq("tau_hold")] = o.tau_lo_S
-            self.ub[self.ineq("tau_hold")] = o.tau_hi_S
+            self.lb[hold] = np.tile(o.tau_lo_S, len(self.hold_rows))
+            self.ub[hold] = np.tile(o.tau_hi_S, len(self.hold_rows))
+        if cfg.engagement_floor is not None:  # K / K_n + B / B_n >= floor (per tick)
+            r = self.ineq("engaged").start + iS
+            self.A[r, self.k_cols] = sK / o.k_norm
+            if cfg.engagement_mode == "either":
+                self.A[r, self.b_cols] = sB / o.b_norm
+            self.lb[r] = cfg.engagement_floor
         if od:  # b_scale b - c k_scale k >= 0
             r = self.ineq("overdamping").start + iS
             self.A[r, self.k_cols] = -cfg.overdamping_ratio * sK
@@ -213,6 +223,8 @@ class GainQp:
                 f"GainQp: unknown contact_velocity_mode {cfg.contact_velocity_mode!r}")
         if cfg.num_generators < 3:
             raise ValueError("GainQp: num_generators must be >= 3")
+        if cfg.engagement_mode not in ("either", "stiffness"):
+            raise ValueError(f"GainQp: unknown engagement_mode {cfg.engagement_mode!r}")
         if cfg.k_scale <= 0 or cfg.b_scale <= 0:
             raise ValueError("GainQp: k_scale and b_scale must be > 0")
         if not self.control_period > 0:
@@ -309,8 +321,10 @@ class GainQp:
         None: this object's last successful solve. tasks: more set-point tasks
         (fall_diagram.tasks) in the cost, beside the posture and CoM ones. hold: (T,
         qdd_prev per actuator) for the rows of config.hold_torque_rows: the torque at the
-        end of a hold of T s, the accelerations qdd_prev predicting edot's change (None:
-        those rows are off this tick). Never raises.
+        end of a hold of T s, the accelerations qdd_prev predicting edot's change, and
+        optionally a third element, the measured accelerations per actuator that
+        config.hold_acceleration_gain scales into the rows' uncertainty (None: those rows
+        are off this tick). Never raises.
         """
         t0 = time.perf_counter()
         self.num_ticks += 1
@@ -384,8 +398,18 @@ class GainQp:
         ekS, ebS = eS * cfg.k_scale, edS * cfg.b_scale
         prog.A[prog.tau_rows, prog.k_cols] = ekS
         prog.A[prog.tau_rows, prog.b_cols] = ebS
+        errors, speeds = np.abs(eS), np.abs(edS)
         if cfg.hold_torque_rows:
-            self._hold_rows(prog, hold, eS, edS)
+            e_end, ed_end = self._hold_rows(prog, hold, eS, edS)
+            errors, speeds = np.maximum(errors, e_end), np.maximum(speeds, ed_end)
+        if cfg.engagement_floor is not None:
+            # each gain alone at the floor keeps 0.9 x the limit at every row: the floor
+            # never forces one gain (the QP's tasks choose between K and B)
+            dearer = self.k_norm * errors
+            if cfg.engagement_mode == "either":
+                dearer = np.maximum(dearer, self.b_norm * speeds)
+            prog.lb[prog.ineq("engaged")] = np.minimum(
+                cfg.engagement_floor, 0.9 * self.tau_hi_S / np.maximum(dearer, 1e-12))
         prog.Q[:] = 0.0
         prog.bq[:] = 0.0
         prog.c0 = 0.0
@@ -469,19 +493,34 @@ class GainQp:
 
     def _hold_rows(self, prog, hold, eS, edS) -> None:
         """K e_T + B edot_T in the torque box, e_T = e + edot T, edot_T = edot - qdd_prev T
-        (the held gains' torque at the end of the hold); off (free rows) without `hold`."""
+        (the held gains' torque at the end of the hold). With hold_acceleration_gain, two
+        rows per joint: the joint's acceleration over the hold qdd_prev +- a (a: the gain
+        times the measured acceleration), e_T -+ a T^2 / 2, edot_T -+ a T; the torque is
+        linear in that acceleration, so the two ends bound the interval. Off (free rows)
+        without `hold`. Returns (|e|, |edot|) at the hold's end, the largest over the rows
+        (per selected joint)."""
         cfg = self.config
         rows = prog.hold_rows
         if hold is None:
-            prog.A[rows, prog.k_cols] = 0.0
-            prog.A[rows, prog.b_cols] = 0.0
-            return
-        T, qdd_prev = hold
+            for r in rows:
+                prog.A[r, prog.k_cols] = 0.0
+                prog.A[r, prog.b_cols] = 0.0
+            return np.zeros(self.nS), np.zeros(self.nS)
+        T, qdd_prev = hold[0], hold[1]
         qdd_S = np.asarray(qdd_prev, dtype=float).reshape(self.na)[self.act_S]
         eT = eS + edS * T
         edT = edS - qdd_S * T
-        prog.A[rows, prog.k_cols] = eT * cfg.k_scale
-        prog.A[rows, prog.b_cols] = edT * cfg.b_scale
+        if len(rows) == 1:
+            prog.A[rows[0], prog.k_cols] = eT * cfg.k_scale
+            prog.A[rows[0], prog.b_cols] = edT * cfg.b_scale
+            return np.abs(eT), np.abs(edT)
+        measured = hold[2] if len(hold) > 2 and hold[2] is not None else np.zeros(self.na)
+        a = cfg.hold_acceleration_gain * np.abs(
+            np.asarray(measured, dtype=float).reshape(self.na)[self.act_S])
+        for r, sign in zip(rows, (1.0, -1.0)):
+            prog.A[r, prog.k_cols] = (eT - sign * 0.5 * a * T * T) * cfg.k_scale
+            prog.A[r, prog.b_cols] = (edT - sign * a * T) * cfg.b_scale
+        return np.abs(eT) + 0.5 * a * T * T, np.abs(edT) + a * T
 
     def _gain_rate_cost(self, prog) -> None:
         """w_r (||(K - K_prev) / K_n||^2 + ||(B - B_prev) / B_n||^2), the previous

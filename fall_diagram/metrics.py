@@ -250,6 +250,7 @@ def gain_metrics(fall, logs: dict, m: dict) -> dict:
     ticks = QP_STATUS.get(logs["qp_status"], "ticks")
     rows = np.flatnonzero(np.diff(np.concatenate([[0.0], ticks])) > 0)
     impact_times = logs["impact_times"][-1]
+    t_imp = logs.get("t_impact_times", t)
     if not len(rows) or not np.any(impact_times >= 0):
         return out
     end = t[-1]
@@ -268,8 +269,11 @@ def gain_metrics(fall, logs: dict, m: dict) -> dict:
                   if robot.motors[j] in b.motors and impact_times[k] >= 0]
         if not bodies:
             continue
-        start = min(impact_times[k] for k in bodies)
-        mine = rows[(t[rows] > start) & (t[rows] < end)]
+        # from the first tick after the monitor reported the impact (the sample where the
+        # logged impact time first appears): the tick at that sample still ran on the
+        # earlier impact times (simultaneous discrete updates), with the stiff gains
+        start = min(t_imp[int(np.argmax(logs["impact_times"][:, k] >= 0))] for k in bodies)
+        mine = rows[(t[rows] > start + 1e-9) & (t[rows] < end)]
         if len(mine) < 2:
             continue
         K, B = kp[mine, j], kd[mine, j]

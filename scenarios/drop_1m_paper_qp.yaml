@@ -27,6 +27,8 @@ drop_1m_paper_qp:
     control_period: 0.005
     adaptive:
       stance: {enabled: false}   # the paper leaves what follows the absorption open
+      # the paper's eqs. (10)-(15): no hold rows, no engagement floor (docs/method.md)
+      qp: {hold_torque_rows: false, engagement_floor: null}
   fall_detection:
     enabled: false            # section VI's drop tests the post-impact stage alone
   recording:

@@ -144,8 +144,10 @@ def test_fig5_knee_damping_rises_then_drops_to_zero_when_the_knee_turns():
     """The paper's Fig. 5: right after the impact the knee's error is ~0 and its velocity
     large, so the QP uses B; when the knee stops flexing and turns (its velocity changes
     sign) B falls to 0 and K carries the torque (B >= 0 cannot oppose the new velocity).
-    The paper's QP alone: the stance controller, which takes over 20 ms after the impact by
-    default, is off."""
+    The paper's QP alone (drop_1m_paper_qp.yaml): no stance controller, which takes over
+    20 ms after the impact by default, and no hold rows or engagement floor (with the
+    floor K >= 0.2 K_max carries the flexing knee and B damps its return instead;
+    docs/method.md)."""
     from fall_diagram.simulate import run
 
     s = drop_scenario(0.75, extra=PAPER_QP)
@@ -182,3 +184,33 @@ def test_the_adaptive_robot_stands_after_the_1m_drop():
     assert m["at_rest_at_end"]
     assert m["stop_arrivals_legs_torso"] == 0
     assert not m["torso_contact"] and not m["head_contact"]
+
+
+PAPER_ROWS = "  controller: {adaptive: {qp: {hold_torque_rows: false, engagement_floor: null}}}\n"
+
+
+def test_torque_promise_holds_between_ticks_in_tilted_moving_drops():
+    """1.25-1.35 m drops released rolled by 0.1 rad and moving at 0.5 m/s: one sole lands
+    first and the legs' velocities swing through the 5 ms holds. With the default gain QP
+    the selected joints' commanded torque (K e + B edot at every plant step, from each
+    joint's first tick after its impact) stays within 1.05 x its limit, and no loaded
+    selected joint is servo-off. The paper's rows alone (limits at the ticks only) exceed
+    it in some of the same drops, and leave joints servo-off."""
+    from fall_diagram.simulate import run
+
+    def metrics(height, extra):
+        s = drop_scenario(0.7, extra=extra)
+        s.initial.drop_height = height
+        s.initial.base_rpy = [0.1, 0.0, 0.0]
+        s.initial.base_velocity = [0.5, 0.0, 0.0]
+        return run(s, "adaptive", record=False).metrics
+
+    paper_exceeds = 0
+    for height in (1.25, 1.31, 1.34):
+        default, paper = metrics(height, ""), metrics(height, PAPER_ROWS)
+        assert default["stance_started_s"] is not None  # the gain phase ran to its end
+        assert default["max_selected_torque_ratio"] <= 1.05, (height, default)
+        assert default["gain_zero_fraction"] <= 0.02, (height, default["gain_zero_fraction"])
+        assert paper["gain_zero_fraction"] > 0.05, (height, paper["gain_zero_fraction"])
+        paper_exceeds += paper["max_selected_torque_ratio"] > 1.05
+    assert paper_exceeds >= 1, "the paper's rows keep the promise too: the test shows nothing"

@@ -145,8 +145,9 @@ def _time_step(raw, value, ctx):
 
 
 def _solver(raw, value, ctx):
-    _sub(raw, "controller", "adaptive", "qp")["solver"] = str(value)
-    _sub(raw, "controller", "reshaping", "qp")["solver"] = str(value)
+    for path in (("adaptive", "qp"), ("reshaping", "qp"), ("adaptive", "stance", "qp"),
+                 ("flight", "qp")):
+        _sub(raw, "controller", *path)["solver"] = str(value)
 
 
 def _obstacle(raw, value, ctx):
@@ -206,7 +207,8 @@ PARAMETERS: dict[str, Parameter] = {
                              _push_height),
     "floor_friction": Parameter("", "floor Coulomb friction", _floor_friction),
     "time_step": Parameter("s", "plant time step", _time_step),
-    "solver": Parameter("", "QP solver of both QPs (adaptive and pre-impact)", _solver),
+    "solver": Parameter("", "QP solver of every QP (adaptive, pre-impact, stance, flight)",
+                        _solver),
     "obstacle_distance": Parameter("m", "waist to the obstacle's near face", _obstacle),
     "obstacle_bearing_deg": Parameter("deg", "obstacle direction from the push direction",
                                       _obstacle),

@@ -81,6 +81,9 @@ class AdaptiveGains(GainController):
         self._last_kd_index = self.DeclareDiscreteState(np.full(nu, np.nan))
         # the last successful tick's joint accelerations (actuator order), for the hold rows
         self._qdd_index = self.DeclareDiscreteState(np.zeros(nu))
+        # the last tick's time and joint velocities (actuator order; time < 0: none yet),
+        # for the accelerations measured over a hold (GainQpConfig.hold_acceleration_gain)
+        self._v_prev_index = self.DeclareDiscreteState(np.concatenate([[-1.0], np.zeros(nu)]))
         self.DeclareStateOutputPort("qp_status", self._status_index)
         self._qps: dict[tuple[int, ...], GainQp] = {}  # one QP per selected set S
         self.contact_points = [robot.contact_points(k) for k in range(len(robot.impact_bodies))]
@@ -111,9 +114,28 @@ class AdaptiveGains(GainController):
         """The kinematics snapshot this tick's QP sees (the input port's)."""
         return self._kinematics_port.Eval(context)
 
+    def _measured_accelerations(self, context, discrete_state, kinematics) -> np.ndarray:
+        """|dv| / dt per actuator since the last tick (zeros at the first one); stores
+        this tick's velocities for the next."""
+        prev = context.get_discrete_state(self._v_prev_index).get_value()
+        t = context.get_time()
+        v = np.zeros(self.robot.nu)
+        if kinematics.finite:
+            v = kinematics.plant.GetVelocities(kinematics.context)[self._act_v]
+        a = np.zeros(self.robot.nu)
+        if prev[0] >= 0 and t > prev[0] and kinematics.finite:
+            a = np.abs(v - prev[1:]) / (t - prev[0])
+        discrete_state.get_mutable_vector(self._v_prev_index).SetFromVector(
+            np.concatenate([[t], v]))
+        return a
+
     def gains(self, context, discrete_state, impact_times):
         robot = self.robot
         kp, kd = self.kp_stiff.copy(), self.kd_stiff.copy()
+        measured = None
+        if self._qp_config.hold_acceleration_gain is not None:
+            measured = self._measured_accelerations(context, discrete_state,
+                                                    self.kinematics(context))
         touched = np.flatnonzero(impact_times >= 0)
         if len(touched) == 0:
             return kp, kd
@@ -142,7 +164,7 @@ class AdaptiveGains(GainController):
                 kinematics.context, points, robot.to_actuators(q_ref),
                 robot.to_actuators(v_ref), robot.to_actuators(q_ref),
                 self._com_target(kinematics, in_contact), gains_prev=prev, tasks=self._tasks,
-                hold=(self.hold_after(context.get_time(), impact_times), qdd_prev))
+                hold=(self.hold_after(context.get_time(), impact_times), qdd_prev, measured))
         ok = solution is not None and solution.success
         airborne = not points  # bounced off: no contact for the QP; hold, not a failure
         if ok:  # K, B >= 0 hold to the solver's tolerance: clip its -1e-10s

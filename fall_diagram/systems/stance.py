@@ -92,6 +92,11 @@ class StanceController(TickedController):
         self.qp = PreImpactQp(robot.plant, c.qp, control_period=period)
         self._soles = [k for k, b in enumerate(robot.impact_bodies) if b.name.endswith("sole")]
         self._sole_points = {k: robot.contact_points(k) for k in self._soles}
+        # per sole: its body frame and its corners in that frame (3 x n), resolved once
+        self._sole_corners = {
+            k: (robot.plant.GetFrameByName(pts[0].body_name, robot.model_instance),
+                np.array([p.p_BC for p in pts], dtype=float).T)
+            for k, pts in self._sole_points.items()}
         self._others = [k for k in range(len(robot.impact_bodies)) if k not in self._soles]
         self.com_xy = CapturePointTask(
             float(np.linalg.norm(robot.plant.gravity_field().gravity_vector())),
@@ -250,13 +255,11 @@ class StanceController(TickedController):
             return None, None
         # the CoM target: the centre of both whole soles (the robot stands on both feet: a
         # foot in the air is coming down, a foot on its heels is about to lie flat)
-        p_W = [robot.plant.GetFrameByName(p.body_name, robot.model_instance)
-               .CalcPoseInWorld(ctx) @ np.asarray(p.p_BC)
-               for k in self._soles for p in self._sole_points[k]]
-        centre = np.mean(p_W, axis=0)
-        loaded = [p_W[i] for i, k in enumerate(
-            k for k in self._soles for _ in self._sole_points[k]) if k in soles]
-        self.com_xy.set_support(convex_hull_2d(np.array(loaded)[:, :2]), self._floor,
+        corners_W = {k: (frame.CalcPoseInWorld(ctx) @ corners).T
+                     for k, (frame, corners) in self._sole_corners.items()}
+        centre = np.concatenate(list(corners_W.values())).mean(axis=0)
+        loaded = np.concatenate([corners_W[k] for k in soles])
+        self.com_xy.set_support(convex_hull_2d(loaded[:, :2]), self._floor,
                                 centre[:2])
         self.com_z.set_target([0.0, 0.0, targets[0]])
         self.posture.set_target(robot.to_actuators(targets[1:1 + robot.nu]))

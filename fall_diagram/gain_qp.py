@@ -104,6 +104,7 @@ class GainQpSolution:
     constraint_violation: float = math.nan  # worst relative violation of the QP's constraints
     program_built: bool = False  # True when this tick built a new MathematicalProgram
     program_id: int = -1  # identity of the cached program used (build counter)
+    floor_dropped: bool = False  # the engagement floor was dropped to solve this tick
 
 
 class _Program(QpProgram):
@@ -431,6 +432,15 @@ class GainQp:
                       program_built=built, program_id=prog.build_id)
         status, xs = solve_program(self._solver, self._options, prog, cfg.warm_start,
                                    cfg.violation_tolerance, common)
+        floor = prog.ineq("engaged")
+        if xs is None and floor.stop > floor.start:
+            # the floor forced a torque the rest of the QP cannot carry, or made the
+            # solver stall: this tick goes without it (never a failure of the floor's)
+            prog.lb[floor] = -np.inf
+            prog.push()
+            status, xs = solve_program(self._solver, self._options, prog, cfg.warm_start,
+                                       cfg.violation_tolerance, common)
+            common["floor_dropped"] = True
         self.last_program = prog
         if xs is None:
             common.pop("optimal_cost", None)

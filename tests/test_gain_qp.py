@@ -560,6 +560,29 @@ def test_gain_rate_term_pulls_towards_previous_gains():
     assert d_sticky < 0.5 * d_free
 
 
+def test_engagement_floor_is_a_least_stiffness_dropped_only_when_infeasible():
+    """K >= 0.2 K_max on the selected joints (the floor's torque fits the limits here, so
+    it is not lowered); the paper's QP leaves joints below it. With a qdd box too small
+    for the floor's torque the hard floor is infeasible: the tick is solved without it,
+    and says so."""
+    mc = biped_case(seed=2)
+
+    def solve(**kw):
+        qp = make_gain_qp(mc.plant, HardCfg(k_max=2000.0, b_max=2000.0, **kw), mc.selected)
+        return qp, qp.solve(mc.ctx, mc.points, mc.q_ref, mc.v_ref, mc.q_posture)
+
+    _, paper = solve()
+    qp, floor = solve(engagement_floor=0.2)
+    assert paper.success and floor.success and not floor.floor_dropped
+    check_solution(mc, qp, floor)
+    assert paper.K_S.min() < 0.1 * 400.0
+    assert np.all(floor.K_S >= 400.0 - 1e-3)
+    _, tight_paper = solve(qdd_bound=20.0)
+    qp, tight = solve(qdd_bound=20.0, engagement_floor=0.2)
+    assert tight_paper.success and tight.success and tight.floor_dropped
+    check_solution(mc, qp, tight)
+
+
 def test_constructor_validation():
     plant = make_test_plant()
     with pytest.raises(ValueError, match="no joint"):

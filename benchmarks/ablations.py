@@ -1,4 +1,6 @@
-"""The 1 m drop with each of our additions to the paper's method turned off.
+"""The 1 m drop with the gain QP alone (scenarios/drop_1m_paper_qp.yaml: no stance, no
+hold rows, no engagement floor) and each of our additions to the paper's formulation
+turned off, or the adaptive defaults' two gain rows turned on.
 
     python benchmarks/ablations.py [--duration 2.0]
 
@@ -24,7 +26,10 @@ from fall_diagram.simulate import run  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 VARIANTS = {
-    "default": {},
+    "drop_1m_paper_qp.yaml": {},
+    "+ hold rows and engagement floor (the adaptive defaults' QP)": {
+        "adaptive.qp.hold_torque_rows": True, "adaptive.qp.engagement_floor": 0.2,
+    },
     "paper's two-sided hard eq. (11)": {
         "adaptive.qp.contact_velocity_one_sided": False,
         "adaptive.qp.contact_velocity_slack_weight": None,
@@ -66,7 +71,7 @@ def main() -> None:
           "peak a_z per sample | peak a_z 10 ms avg |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name, changes in VARIANTS.items():
-        s = load_scenario(ROOT / "scenarios" / "drop_1m.yaml")
+        s = load_scenario(ROOT / "scenarios" / "drop_1m_paper_qp.yaml")
         apply(s, changes)
         r = run(s, "adaptive", duration=args.duration, record=False)
         m = r.metrics

@@ -1,10 +1,13 @@
 """Do two runs of a campaign agree? Outcomes per method, fall by fall.
 
     python benchmarks/compare_campaigns.py A_DIR B_DIR [--methods adaptive]
+        [--match params --ignore solver,time_step]
 
 Matches the runs of two campaign folders by (family, sample, method): the same fall drawn
 from the same campaign file, whatever else changed (the code, the solver, the plant step,
-an option under study). For each method, prints the fraction of matched falls whose
+an option under study). With --match params, by (family, method, the fall's parameters
+but those in --ignore): a slice of a campaign against the campaign itself (the slice's
+grid has other sample numbers), the slice setting one more parameter. For each method, prints the fraction of matched falls whose
 outcome agrees: toppled, any stop arrival, any leg or torso stop arrival, head contact,
 torso contact, a QP failure; then the medians of the main metrics in each folder. This is
 how a change that must not change results is checked against the fall suite
@@ -32,9 +35,16 @@ METRICS = ("peak_imu_accel_z_filtered_mps2", "peak_imu_accel_z_filtered_after_10
            "max_torque_ratio", "final_torso_tilt_rad")
 
 
-def load(folder: Path) -> pd.DataFrame:
+def load(folder: Path, match: str = "sample", ignore=()) -> pd.DataFrame:
     df = pd.read_parquet(folder / "results.parquet")
-    return df[df["status"] == "ok"].set_index(["family", "sample", "method"])
+    df = df[df["status"] == "ok"]
+    if match == "sample":
+        return df.set_index(["family", "sample", "method"])
+    skip = {f"p_{name}" for name in ignore}
+    params = sorted(c for c in df.columns if c.startswith("p_") and c not in skip)
+    key = df[params].apply(lambda row: ";".join(
+        f"{c[2:]}={float(v):.6g}" for c, v in row.items() if pd.notna(v)), axis=1)
+    return df.assign(sample=key).set_index(["family", "sample", "method"])
 
 
 def compare(a: pd.DataFrame, b: pd.DataFrame, methods=None) -> str:
@@ -70,8 +80,11 @@ def main() -> None:
     p.add_argument("a", type=Path)
     p.add_argument("b", type=Path)
     p.add_argument("--methods", help="comma-separated (default: all in both)")
+    p.add_argument("--match", choices=("sample", "params"), default="sample")
+    p.add_argument("--ignore", default="", help="comma-separated parameters (--match params)")
     args = p.parse_args()
-    a, b = load(args.a), load(args.b)
+    ignore = [x for x in args.ignore.split(",") if x]
+    a, b = load(args.a, args.match, ignore), load(args.b, args.match, ignore)
     print(f"A = {args.a} ({len(a)} runs ok), B = {args.b} ({len(b)} runs ok), "
           f"{len(a.index.intersection(b.index))} matched\n")
     print(compare(a, b, args.methods.split(",") if args.methods else None))

@@ -126,8 +126,9 @@ class GainQpConfig(QpSolverConfig):
     # costs no torque: it is a least stiffness towards the pre-impact posture.
     # Lowered per joint and tick so that each gain alone at the floor keeps its torque
     # within 0.9 x the limit (at the tick, and at the hold's ends with hold_torque_rows).
-    # A tick whose QP fails with the floor is solved again without it (the solution says
-    # so, `floor_dropped`): the floor never fails a tick. None = off.
+    # A tick whose QP fails with the floor is solved again without it, and then without
+    # the hold rows too (the solution says so, `floor_dropped`, `hold_rows_dropped`):
+    # these rows never fail a tick. None = off.
     engagement_floor: Optional[float] = None
     engagement_mode: str = "stiffness"
     # Over-damping ratio c: B >= c K (s); None = off (the authors' later code: 0.1).

@@ -105,6 +105,7 @@ class GainQpSolution:
     program_built: bool = False  # True when this tick built a new MathematicalProgram
     program_id: int = -1  # identity of the cached program used (build counter)
     floor_dropped: bool = False  # the engagement floor was dropped to solve this tick
+    hold_rows_dropped: bool = False  # the hold rows were dropped too
 
 
 class _Program(QpProgram):
@@ -400,6 +401,8 @@ class GainQp:
         prog.A[prog.tau_rows, prog.k_cols] = ekS
         prog.A[prog.tau_rows, prog.b_cols] = ebS
         errors, speeds = np.abs(eS), np.abs(edS)
+        hold_rows = prog.ineq("tau_hold")  # their box again (a failed tick may drop it)
+        prog.lb[hold_rows], prog.ub[hold_rows] = prog.lb0[hold_rows], prog.ub0[hold_rows]
         if cfg.hold_torque_rows:
             e_end, ed_end = self._hold_rows(prog, hold, eS, edS)
             errors, speeds = np.maximum(errors, e_end), np.maximum(speeds, ed_end)
@@ -432,15 +435,20 @@ class GainQp:
                       program_built=built, program_id=prog.build_id)
         status, xs = solve_program(self._solver, self._options, prog, cfg.warm_start,
                                    cfg.violation_tolerance, common)
-        floor = prog.ineq("engaged")
-        if xs is None and floor.stop > floor.start:
-            # the floor forced a torque the rest of the QP cannot carry, or made the
-            # solver stall: this tick goes without it (never a failure of the floor's)
-            prog.lb[floor] = -np.inf
-            prog.push()
-            status, xs = solve_program(self._solver, self._options, prog, cfg.warm_start,
-                                       cfg.violation_tolerance, common)
-            common["floor_dropped"] = True
+        # the rows beyond the paper never fail a tick: without the floor (it may force a
+        # torque the rest of the QP cannot carry), then without the hold rows too (two
+        # nearly equal rows per joint when the measured acceleration is ~0 can stall an
+        # active-set solver), the tick is the paper's QP
+        for rows, flag in ((prog.ineq("engaged"), "floor_dropped"),
+                           (prog.ineq("tau_hold"), "hold_rows_dropped")):
+            if xs is not None:
+                break
+            if rows.stop > rows.start:
+                prog.lb[rows], prog.ub[rows] = -np.inf, np.inf
+                prog.push()
+                status, xs = solve_program(self._solver, self._options, prog,
+                                           cfg.warm_start, cfg.violation_tolerance, common)
+                common[flag] = True
         self.last_program = prog
         if xs is None:
             common.pop("optimal_cost", None)

@@ -64,6 +64,12 @@ def compare(a: pd.DataFrame, b: pd.DataFrame, methods=None) -> str:
             cells.append(f"{same.mean() * 100:.0f} % ({int(same.sum())}/{int(both.sum())})"
                          if both.any() else "–")
         lines.append(f"| {method} | {len(am)} | " + " | ".join(cells) + " |")
+    same = pd.Series(True, index=common)
+    for name in ("toppled", "stop arrival", "leg/torso stop arrival", "head contact"):
+        x, y = OUTCOMES[name](a), OUTCOMES[name](b)
+        same &= (x.isna() & y.isna()) | (x.astype("boolean") == y.astype("boolean")).fillna(False)
+    lines += ["", f"Runs with the same topple, stop arrival, leg/torso stop arrival and head "
+              f"contact: {int(same.sum())} / {len(same)} ({same.mean() * 100:.0f} %)"]
     lines += ["", "| method | metric | median A | median B |", "|---|---|---|---|"]
     for method in methods:
         am = a.xs(method, level="method")

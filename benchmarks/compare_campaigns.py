@@ -67,7 +67,9 @@ def compare(a: pd.DataFrame, b: pd.DataFrame, methods=None) -> str:
     same = pd.Series(True, index=common)
     for name in ("toppled", "stop arrival", "leg/torso stop arrival", "head contact"):
         x, y = OUTCOMES[name](a), OUTCOMES[name](b)
-        same &= (x.isna() & y.isna()) | (x.astype("boolean") == y.astype("boolean")).fillna(False)
+        # an outcome that one side does not define (toppled: feet-first landings only)
+        # is compared where both define it, as in the table above
+        same &= x.isna() | y.isna() | (x.astype("boolean") == y.astype("boolean")).fillna(False)
     lines += ["", f"Runs with the same topple, stop arrival, leg/torso stop arrival and head "
               f"contact: {int(same.sum())} / {len(same)} ({same.mean() * 100:.0f} %)"]
     lines += ["", "| method | metric | median A | median B |", "|---|---|---|---|"]

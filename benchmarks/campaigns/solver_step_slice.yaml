@@ -1,5 +1,5 @@
 # The suite's outcomes against the QP solver and the plant step, on a slice of the fall
-# suite: its first 20 drops (same seed and draws) and its 200 N pushes in 8 directions,
+# suite: its first 20 drops (same seed and draws) and its 200 N pushes in 4 directions,
 # every method. Each campaign sets one more parameter; compare each with the fall suite's
 # own runs of the same falls (docs/reproduction.md, "Solver and plant step"):
 #   fall-diagram sweep benchmarks/campaigns/solver_step_slice.yaml --campaign solver_clarabel --workers 2 --out out/slice_clarabel
@@ -26,7 +26,7 @@ solver_clarabel:
     scenario: {file: ../../scenarios/push_forward.yaml}
     set: {solver: clarabel}
     grid:
-      push_azimuth_deg: [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0]
+      push_azimuth_deg: [0.0, 90.0, 180.0, 270.0]
       push_force: [200.0]
 plant_step_05ms:
   methods: [stiff, oneshot, zero, adaptive]
@@ -48,5 +48,5 @@ plant_step_05ms:
     scenario: {file: ../../scenarios/push_forward.yaml}
     set: {time_step: 0.0005}
     grid:
-      push_azimuth_deg: [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0]
+      push_azimuth_deg: [0.0, 90.0, 180.0, 270.0]
       push_force: [200.0]

@@ -17,7 +17,7 @@ coefficients lambda, by solving the QP of eqs. (10)-(15):
          (-vbar - V_c)/dT <= J_c qdd + Jdot_c v <= (vbar - V_c)/dT             (11)
          -qdd_bar <= qdd <= qdd_bar, lambda >= 0, K >= 0, B >= 0               (13)
          optional: K <= k_max, B <= b_max, B >= c K,
-         K / K_max + B / B_max >= engagement floor
+         K / K_max >= engagement floor (or K / K_max + B / B_max, engagement_mode)
 
 Rows of (11) (config.contact_velocity_mode): "body" (default, the paper's S_M J with S_M =
 I: the 6D spatial velocity of each contact body at the centroid of its points), "3d"

@@ -30,6 +30,11 @@ TABLE = (
     ("max_torque_ratio", "max τ_cmd/τ_max", "{:.2f}"),
     ("torque_saturated_fraction", "saturated fraction", "{:.3f}"),
     ("peak_sole_force", "peak sole force (N)", "{:.0f}"),
+    ("peak_gear_torque_ratio", "peak gear τ/τ_max", "{:.2f}"),
+    ("peak_gear_torque_joint", "at joint", "{}"),
+    ("peak_joint_accel_radps2", "peak joint q̈ at impact (rad/s²)", "{:.0f}"),
+    ("torso_impact_speed_mps", "torso impact v (m/s)", "{:.2f}"),
+    ("head_impact_speed_mps", "head impact v (m/s)", "{:.2f}"),
     ("qp_failures", "QP failures", "{}"),
     ("detection_time_s", "fall detected (s)", "{:.3f}"),
     ("hand_to_bip", "hands to BIP, max (m)", "{:.3f}"),
@@ -179,13 +184,24 @@ def cmd_compare(args) -> int:
                            record=False if args.no_recording else None)
         print(_summary(runs[method].metrics))
     table = comparison_table({m: r.metrics for m, r in runs.items()})
+    plots = plot_all(runs, out)
+    env = scenario.environment
     (out / "comparison.md").write_text(
         f"# {scenario.name}: gain strategies compared\n\n"
         f"Scenario file `{args.file}`; plant step {scenario.plant.time_step} s, "
         f"{scenario.plant.contact_model} contact ({scenario.plant.discrete_contact_approximation}), "
-        f"control period {scenario.controller.control_period} s.\n\n" + table
+        f"control period {scenario.controller.control_period} s; floor "
+        f"{env.floor_stiffness:g} N/m, Hunt-Crossley {env.floor_dissipation:g} s/m, "
+        f"friction {env.floor_friction:g}; robot pads "
+        + (f"{scenario.model.pad_stiffness:g} N/m" if scenario.model.pad_stiffness is not None
+           else "the model file's stiffness") + ", "
+        + (f"{scenario.model.pad_dissipation:g} s/m" if scenario.model.pad_dissipation
+           is not None else "the model file's dissipation")
+        + " (docs/impact_physics.md).\n\n" + table
+        + "\nGear torque: tau_m - I_r qdd, the torque through each drive's gear (rigid drive "
+          "model), against the motor's limit.\n\n## Plots\n\n"
+        + "".join(f"- [{p.stem.replace('_', ' ')}]({p.name})\n" for p in plots)
     )
-    plots = plot_all(runs, out)
     print()
     print(table)
     print(f"wrote {out}/comparison.md, " + ", ".join(p.name for p in plots)

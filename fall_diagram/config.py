@@ -291,6 +291,11 @@ class ModelConfig:
     # HRP-4 joint / link name (as in the reference description) -> name in `file`, for a
     # model whose names differ. Names not listed are used as they are.
     name_map: dict[str, str] = dc.field(default_factory=dict)
+    # Contact pads: when set, replace the point-contact stiffness (N/m) and the Hunt-Crossley
+    # dissipation (s/m) of every robot collision geometry (the model file's own values
+    # otherwise: 3e5 N/m and 1.8 s/m for models/hrp4, docs/model.md).
+    pad_stiffness: float | None = None
+    pad_dissipation: float | None = None
 
 
 @dc.dataclass
@@ -334,7 +339,15 @@ class EnvironmentConfig:
     # Point-contact stiffness of the floor (N/m): much stiffer than the robot's pads, whose
     # compliance (models/hrp4, docs/model.md) then sets the contact's.
     floor_stiffness: float = 1.0e7
-    # SAP dissipation time scale of the floor (s); added to the pads' own.
+    # Hunt-Crossley dissipation of the floor and boxes (s/m), used by the "lagged" and
+    # "similar" contact approximations (the default). Drake combines a pair's values as a
+    # mean weighted by the other geometry's stiffness, d = (k_f d_p + k_p d_f) / (k_p + k_f):
+    # equal to the pads' (1.8 s/m, models/hrp4), the pair's is the pads' whatever the
+    # stiffnesses. Before it was set, Drake's default (from the plant's penetration
+    # allowance, about 50 s/m) entered every pair (docs/impact_physics.md).
+    floor_dissipation: float = 1.8
+    # SAP dissipation time scale of the floor (s), used by approximation "sap"; added to
+    # the pads' own.
     floor_relaxation_time: float = 0.0
     # Half-size (m) of the floor rectangle offered to the landing search.
     floor_half_size: float = 10.0
@@ -549,6 +562,13 @@ class RecordingConfig:
     enabled: bool = True
     # Frames per second of the recorded animation.
     frames_per_second: float = 60.0
+    # Contact forces as arrows (Drake's ContactVisualizer), this many newtons per metre of
+    # arrow: the robot's weight is a 0.19 m arrow at 2000 N/m.
+    contact_forces: bool = True
+    contact_newtons_per_meter: float = 2000.0
+    # Camera position relative to the release point on the floor (m); it looks at the point
+    # 0.6 m above the release point.
+    camera_offset: list[float] = dc.field(default_factory=lambda: [2.2, -2.6, 1.4])
 
 
 @dc.dataclass

@@ -13,8 +13,10 @@ from pydrake.geometry import (
     MeshcatVisualizerParams,
     ProximityProperties,
     Role,
+    RoleAssign,
 )
 from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
     CoulombFriction,
@@ -92,11 +94,29 @@ def _add_robot(plant: MultibodyPlant, scenario: Scenario):
     return instances[0]
 
 
+def _override_pads(plant: MultibodyPlant, scene_graph, instance, model) -> None:
+    """model.pad_stiffness / pad_dissipation replace the model file's contact material on
+    every robot collision geometry (before the plant is finalized)."""
+    values = {"point_contact_stiffness": model.pad_stiffness,
+              "hunt_crossley_dissipation": model.pad_dissipation}
+    values = {k: v for k, v in values.items() if v is not None}
+    if not values:
+        return
+    inspector = scene_graph.model_inspector()
+    for body_index in plant.GetBodyIndices(instance):
+        for gid in plant.GetCollisionGeometriesForBody(plant.get_body(body_index)):
+            props = ProximityProperties(inspector.GetProximityProperties(gid))
+            for key, value in values.items():
+                props.UpdateProperty("material", key, float(value))
+            scene_graph.AssignRole(plant.get_source_id(), gid, props, RoleAssign.kReplace)
+
+
 def _environment_properties(env, friction: float) -> ProximityProperties:
     props = ProximityProperties()
     AddContactMaterial(
         friction=CoulombFriction(friction, friction),
         point_stiffness=env.floor_stiffness,
+        dissipation=env.floor_dissipation,
         properties=props,
     )
     # SAP's linear dissipation; Drake combines a pair's stiffnesses in series and adds their
@@ -259,6 +279,7 @@ def MakeFallDiagram(
     plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
     plant.set_name("plant")
     model_instance = _add_robot(plant, scenario)
+    _override_pads(plant, scene_graph, model_instance, scenario.model)
     surfaces = _add_environment(plant, scenario)
     plant.Finalize()
     try:
@@ -456,6 +477,16 @@ def MakeFallDiagram(
         params.role = Role.kIllustration
         params.publish_period = 1.0 / scenario.recording.frames_per_second
         visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+        rec = scenario.recording
+        if rec.contact_forces:
+            # arrows of the contact forces, recorded with the animation
+            cparams = ContactVisualizerParams()
+            cparams.publish_period = params.publish_period
+            cparams.newtons_per_meter = rec.contact_newtons_per_meter
+            ContactVisualizer.AddToBuilder(builder, plant, meshcat, cparams)
+        # the camera framed on the robot's release point
+        base = np.array([*scenario.initial.base_xy, scenario.environment.floor_height])
+        meshcat.SetCameraPose(base + np.array(rec.camera_offset), base + [0.0, 0.0, 0.6])
     diagram = builder.Build()
     diagram.set_name(f"fall_diagram[{scenario.name}:{method}]")
     return FallDiagram(

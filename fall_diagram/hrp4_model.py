@@ -242,10 +242,13 @@ FRICTION = 0.7
 # few milliseconds, and the leg joints, i.e. the gains, decide how the body decelerates.
 # Hunt-Crossley dissipation (approximations "lagged"/"similar", the default) has no force
 # jump at first contact, unlike SAP's linear relaxation-time model (approximation "sap").
+# 1.8 s/m gives a lossy rubber pad: a mass landing on it rebounds with a restitution of
+# 0.43 at 1 m/s and 0.13 at the 1 m drop's 4.4 m/s (benchmarks/impact_sensitivity.py
+# --restitution, 0.1 ms step); 0.4 s/m would give 0.76 and 0.43 (docs/impact_physics.md).
 # Our modelling choices, not HRP-4 measurements (docs/model.md).
 PAD_STIFFNESS = 3.0e5  # N/m per collision geometry
 PAD_RELAXATION_TIME = 0.01  # s, dissipation time scale (approximation "sap")
-PAD_HUNT_CROSSLEY = 0.4  # s/m, Hunt-Crossley dissipation (approximations "lagged", "similar")
+PAD_HUNT_CROSSLEY = 1.8  # s/m, Hunt-Crossley dissipation (approximations "lagged", "similar")
 
 # Shapes: ("sphere", (r,)), ("box", (x, y, z)), ("cylinder", (r, length)),
 # ("capsule", (r, length)); cylinders and capsules are along the local z axis.

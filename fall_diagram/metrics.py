@@ -25,6 +25,8 @@ LIMIT_TOLERANCE_RAD = 0.02
 FILTER_WINDOW_S = 0.010
 # Start of the "after the impact transient" window, after the first impact (s).
 POST_IMPACT_SKIP_S = 0.010
+# the peak joint acceleration at impact is taken over the first impact's first 50 ms
+IMPACT_ACCEL_WINDOW_S = 0.050
 # A joint that enters the LIMIT_TOLERANCE_RAD band of a limit faster than this (rad/s)
 # arrives at its mechanical stop; slower, it rests against it.
 STOP_ARRIVAL_SPEED_RADPS = 0.2
@@ -134,6 +136,8 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     applied = logs["actuation"][:, robot.actuator_index]
     m["max_applied_torque_ratio"] = float((np.abs(applied) / robot.effort_limit).max())
 
+    m.update(drive_metrics(fall, logs, dt, m["impact_time_s"]))
+
     f = logs["contact_forces"]
     m["peak_contact_force_N"] = {
         n: float(v) for n, v in zip(robot.contact_force_names, f.max(axis=0))
@@ -201,6 +205,46 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
         f"{scenario.plant.contact_model}/{scenario.plant.discrete_contact_approximation}"
     )
     m["control_period_s"] = scenario.controller.control_period
+    return m
+
+
+def gear_torques(actuation: np.ndarray, v: np.ndarray, dt: float,
+                 reflected_inertia: np.ndarray) -> np.ndarray:
+    """Torque through each gear (rigid drive model): the motor torque minus the torque
+    that accelerates the rotor, tau_m - I_r qdd. Rows are samples n = 0..N-2: actuation
+    u_n and the plant step's acceleration (v_{n+1} - v_n) / dt, which u_n produced."""
+    qdd = np.diff(v, axis=0) / dt
+    return actuation[:-1] - reflected_inertia * qdd
+
+
+def drive_metrics(fall, logs: dict, dt: float, t_impact: float | None) -> dict:
+    """Damage figures of the drives: peak gear (transmission) torque per joint against
+    the motor's torque limit, and the peak joint acceleration in the 50 ms after the first
+    impact (docs/campaigns.md, "Damage metrics")."""
+    robot = fall.robot
+    x = logs["state"]
+    v = x[:, fall.plant.num_positions() + robot.v_index]
+    u = logs["actuation"][:, robot.actuator_index]
+    m: dict = {}
+    if len(x) < 2:
+        return dict(peak_gear_torque_Nm={}, peak_gear_torque_ratio=None,
+                    peak_gear_torque_joint=None, peak_joint_accel_radps2=None,
+                    peak_joint_accel_joint=None)
+    gear = np.abs(gear_torques(u, v, dt, robot.reflected_inertia))
+    peak = gear.max(axis=0)
+    ratio = peak / robot.effort_limit
+    m["peak_gear_torque_Nm"] = {n: float(p) for n, p in zip(robot.motors, peak)}
+    m["peak_gear_torque_ratio"] = float(ratio.max())
+    m["peak_gear_torque_joint"] = robot.motors[int(np.argmax(ratio))]
+    qdd = np.abs(np.diff(v, axis=0) / dt)
+    t = logs["t"][:-1]
+    if t_impact is None:
+        m["peak_joint_accel_radps2"] = m["peak_joint_accel_joint"] = None
+    else:
+        w = (t >= t_impact - dt) & (t <= t_impact + IMPACT_ACCEL_WINDOW_S)
+        per_joint = qdd[w].max(axis=0) if np.any(w) else np.zeros(robot.nu)
+        m["peak_joint_accel_radps2"] = float(per_joint.max())
+        m["peak_joint_accel_joint"] = robot.motors[int(np.argmax(per_joint))]
     return m
 
 

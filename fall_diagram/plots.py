@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from fall_diagram.metrics import FILTER_WINDOW_S, moving_average  # noqa: E402
+from fall_diagram.metrics import FILTER_WINDOW_S, gear_torques, moving_average  # noqa: E402
 
 RIGHT_LEG_PITCH = ("R_HIP_P", "R_KNEE_P", "R_ANKLE_P")
 COLORS = {"stiff": "tab:red", "oneshot": "tab:orange", "zero": "tab:gray", "adaptive": "tab:blue"}
@@ -72,27 +72,38 @@ def plot_knee(runs: dict, path: Path, joint: str = "R_KNEE_P") -> None:
     plt.close(fig)
 
 
-def plot_torques(runs: dict, path: Path, joints=RIGHT_LEG_PITCH) -> None:
-    """Fig. 4: right-leg pitch torques (applied, i.e. after saturation) with their limits."""
+def _torque_panels(runs: dict, path: Path, joints, series, ylabel: str, title: str,
+                   xlim=None) -> None:
+    """One panel per joint: `series(run, motor index)` -> (t, torque) for every method, and
+    the motor's torque limit dashed."""
     fig, axes = plt.subplots(len(joints), 1, figsize=(8, 2.6 * len(joints)), sharex=True)
     for ax, joint in zip(np.atleast_1d(axes), joints):
         for method, r in runs.items():
-            robot = r.fall.robot
-            i = robot.motor(joint)
-            tau = r.logs["actuation"][:, robot.actuator_index[i]]
-            ax.plot(r.logs["t"], tau, color=_color(method), lw=0.9, label=method)
-            lim = robot.effort_limit[i]
+            i = r.fall.robot.motor(joint)
+            ax.plot(*series(r, i), color=_color(method), lw=0.9, label=method)
+            lim = r.fall.robot.effort_limit[i]
         ax.axhline(lim, color="k", ls="--", lw=0.8)
         ax.axhline(-lim, color="k", ls="--", lw=0.8)
+        if xlim is not None:
+            ax.set_xlim(*xlim)
         _impact_line(ax, runs)
-        ax.set_ylabel(f"{joint} (N m)")
+        ax.set_ylabel(ylabel.format(joint=joint))
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[0].legend(loc="upper right", ncol=4)
     np.atleast_1d(axes)[-1].set_xlabel("time (s)")
-    fig.suptitle("Right-leg pitch torques and limits (cf. paper Fig. 4)")
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_torques(runs: dict, path: Path, joints=RIGHT_LEG_PITCH) -> None:
+    """Fig. 4: right-leg pitch torques (applied, i.e. after saturation) with their limits."""
+    def applied(r, i):
+        return r.logs["t"], r.logs["actuation"][:, r.fall.robot.actuator_index[i]]
+
+    _torque_panels(runs, path, joints, applied, "{joint} (N m)",
+                   "Right-leg pitch torques and limits (cf. paper Fig. 4)")
 
 
 def plot_gains(runs: dict, path: Path, joints=RIGHT_LEG_PITCH) -> None:
@@ -120,15 +131,73 @@ def plot_gains(runs: dict, path: Path, joints=RIGHT_LEG_PITCH) -> None:
     plt.close(fig)
 
 
+def _first_impact(runs: dict) -> float | None:
+    times = [r.metrics.get("impact_time_s") for r in runs.values()]
+    times = [t for t in times if t is not None]
+    return min(times) if times else None
+
+
+def plot_gear_torques(runs: dict, path: Path, joints=RIGHT_LEG_PITCH,
+                      window_s: float = 0.15) -> None:
+    """Torque through the gears of the right-leg pitch joints, tau_m - I_r qdd (rigid
+    drive model), over the first `window_s` after the first impact, with the motor's
+    torque limit: at touchdown the rotor's deceleration goes through the gear whatever the
+    gains (docs/campaigns.md, "Damage metrics")."""
+    def gear(r, i):
+        robot = r.fall.robot
+        v = r.logs["state"][:, r.fall.plant.num_positions() + robot.v_index[i]][:, None]
+        u = r.logs["actuation"][:, robot.actuator_index[i]][:, None]
+        dt = float(np.median(np.diff(r.logs["t"])))
+        return r.logs["t"][:-1], gear_torques(u, v, dt, robot.reflected_inertia[i:i + 1])[:, 0]
+
+    t0 = _first_impact(runs)
+    _torque_panels(runs, path, joints, gear, "{joint} gear (N m)",
+                   "Gear torque tau_m - I_r qdd of the right-leg pitch joints, motor limit dashed",
+                   xlim=None if t0 is None else (t0 - 0.01, t0 + window_s))
+
+
+def plot_contact_forces(runs: dict, path: Path, window_s: float = 0.15) -> None:
+    """Normal contact force of each robot body that touched, every method: one panel per
+    body, from 10 ms before its first contact in any run to `window_s` after."""
+    first = next(iter(runs.values()))
+    names = first.fall.robot.contact_force_names
+    starts = {}
+    for k in range(len(names)):
+        t_k = [r.logs["t"][np.argmax(r.logs["contact_forces"][:, k] > 0)]
+               for r in runs.values() if r.logs["contact_forces"][:, k].max() > 0]
+        if t_k:
+            starts[k] = min(t_k)
+    starts = starts or {0: 0.0}
+    fig, axes = plt.subplots(len(starts), 1, figsize=(8, 2.2 * len(starts)))
+    for ax, (k, t_k) in zip(np.atleast_1d(axes), starts.items()):
+        for method, r in runs.items():
+            t = r.logs["t"]
+            w = (t >= t_k - 0.01) & (t <= t_k + window_s)
+            ax.plot(t[w], r.logs["contact_forces"][w, k], color=_color(method), lw=0.9,
+                    label=method)
+        ax.set_ylabel(f"{names[k]} (N)")
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(loc="upper right", ncol=4)
+    np.atleast_1d(axes)[-1].set_xlabel("time (s)")
+    fig.suptitle("Contact force of each body, from its first contact")
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plot_all(runs: dict, out_dir: Path) -> list[Path]:
     paths = [
         out_dir / "imu_accel_z.png",
         out_dir / "right_knee.png",
         out_dir / "right_leg_torques.png",
         out_dir / "right_leg_gains.png",
+        out_dir / "right_leg_gear_torques.png",
+        out_dir / "contact_forces.png",
     ]
     plot_imu(runs, paths[0])
     plot_knee(runs, paths[1])
     plot_torques(runs, paths[2])
     plot_gains(runs, paths[3])
+    plot_gear_torques(runs, paths[4])
+    plot_contact_forces(runs, paths[5])
     return paths

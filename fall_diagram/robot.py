@@ -151,6 +151,8 @@ class Robot:
         self.q_index = np.zeros(self.nu, dtype=int)
         self.v_index = np.zeros(self.nu, dtype=int)
         self.effort_limit = np.zeros(self.nu)
+        # the drive's reflected rotor inertia (kg m^2, on the joint side), from the model
+        self.reflected_inertia = np.zeros(self.nu)
         self.lower = np.zeros(self.nu)
         self.upper = np.zeros(self.nu)
         joint_to_actuator = {}
@@ -172,9 +174,9 @@ class Robot:
             self.v_index[i] = joint.velocity_start()
             self.lower[i] = joint.position_lower_limits()[0]
             self.upper[i] = joint.position_upper_limits()[0]
-            self.effort_limit[i] = plant.get_joint_actuator(
-                JointActuatorIndex(int(self.actuator_index[i]))
-            ).effort_limit()
+            act = plant.get_joint_actuator(JointActuatorIndex(int(self.actuator_index[i])))
+            self.effort_limit[i] = act.effort_limit()
+            self.reflected_inertia[i] = act.default_reflected_inertia()
         if not np.all(np.isfinite(self.effort_limit)):
             bad = [m for m, e in zip(self.motors, self.effort_limit) if not np.isfinite(e)]
             raise ValueError(f"joints without effort limits in the model: {bad}")

@@ -245,11 +245,21 @@ def validate_scenario(s: Scenario, where: str) -> None:
     _check(s.initial.drop_height >= 0, where, "initial.drop_height", "must be >= 0")
     _check(s.environment.floor_friction > 0, where, "environment.floor_friction", "must be > 0")
     _check(s.environment.floor_stiffness > 0, where, "environment.floor_stiffness", "must be > 0")
+    for field in ("pad_stiffness", "pad_dissipation"):
+        value = getattr(s.model, field)
+        _check(value is None or value > 0 or (field == "pad_dissipation" and value == 0),
+               where, f"model.{field}", "must be > 0" if field == "pad_stiffness" else ">= 0")
+    _check(s.environment.floor_dissipation >= 0, where, "environment.floor_dissipation",
+           "must be >= 0")
     _check(
         s.environment.floor_relaxation_time >= 0, where, "environment.floor_relaxation_time",
         "must be >= 0",
     )
     _check(s.recording.frames_per_second > 0, where, "recording.frames_per_second", "must be > 0")
+    _check(s.recording.contact_newtons_per_meter > 0, where,
+           "recording.contact_newtons_per_meter", "must be > 0")
+    _check(len(s.recording.camera_offset) == 3, where, "recording.camera_offset",
+           "needs 3 numbers (x y z, m)")
     _check(c.adaptive.stance.mode in ("balance", "stiffen"), where,
            "controller.adaptive.stance.mode", "'balance' or 'stiffen'")
     _check(c.adaptive.stance.return_time > 0, where, "controller.adaptive.stance.return_time",

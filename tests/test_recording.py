@@ -44,6 +44,8 @@ def test_html_is_self_contained_with_animation(recorded):
     assert len(animations) == 1
     # the animation holds tracks for the robot's links over the whole run
     assert animations[0].count(b"/drake/visualizer/hrp4/") >= 20
+    # and the contact-force arrows of the touchdown at 0.45 s (Drake's ContactVisualizer)
+    assert b"/drake/contact_forces/" in animations[0]
     # no external resources needed: no script loaded from a server
     assert 'src="http' not in html
 

@@ -26,6 +26,8 @@ DAMAGE = (
     ("peak_imu_accel_z_filtered_after_10ms_mps2", "IMU peak after the first 10 ms (m/s²)"),
     ("peak_contact_force_max_N", "peak contact force (N)"),
     ("max_torque_ratio", "max τ_cmd/τ_max"),
+    ("peak_gear_torque_ratio", "peak gear τ/τ_max"),
+    ("peak_joint_accel_radps2", "peak joint q̈ at impact (rad/s²)"),
 )
 # The 45-degree sectors of a push direction, from the robot's front counter-clockwise.
 SECTORS = ("front", "front-left", "left", "back-left", "back", "back-right", "right",

@@ -38,7 +38,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -107,7 +107,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -207,7 +207,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -283,7 +283,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -323,7 +323,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -377,7 +377,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -435,7 +435,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -489,7 +489,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -547,7 +547,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -565,7 +565,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
     <collision name="r_sole_toe_right">
@@ -576,7 +576,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
     <collision name="r_sole_heel_left">
@@ -587,7 +587,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
     <collision name="r_sole_heel_right">
@@ -598,7 +598,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
   </link>
@@ -616,7 +616,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
     <collision name="l_sole_toe_right">
@@ -627,7 +627,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
     <collision name="l_sole_heel_left">
@@ -638,7 +638,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
     <collision name="l_sole_heel_right">
@@ -649,7 +649,7 @@
         <drake:mu_static value="0.7"/>
         <drake:point_contact_stiffness value="300000"/>
         <drake:relaxation_time value="0.01"/>
-        <drake:hunt_crossley_dissipation value="0.4"/>
+        <drake:hunt_crossley_dissipation value="1.8"/>
       </drake:proximity_properties>
     </collision>
   </link>

@@ -1,0 +1,106 @@
+"""Contact parameters: every one is explicit and reaches the plant (docs/impact_physics.md).
+
+A Drake default that quietly enters a result is a defect: the floor once set no Hunt-Crossley
+dissipation, so the default from the plant's penetration allowance (about 50 s/m) made the
+sole-floor pair's 1.84 s/m instead of the pads' value.
+"""
+
+from __future__ import annotations
+
+import pytest
+from pydrake.geometry import Role
+
+from fall_diagram.diagram import MakeFallDiagram
+from fall_diagram.scenario import ScenarioError, load_scenario
+
+# the properties the point-contact models read (stiffness and Hunt-Crossley dissipation for
+# "lagged"/"similar", relaxation time for "sap", friction for all)
+MATERIAL = ("point_contact_stiffness", "hunt_crossley_dissipation", "relaxation_time",
+            "coulomb_friction")
+
+SCENARIO = """
+contact:
+  duration: 0.1
+  environment:
+    floor_stiffness: 2.0e+7
+    floor_dissipation: 0.9
+    floor_friction: 0.6
+    floor_relaxation_time: 0.002
+    boxes:
+      - {name: step, center: [1.0, 0.0, 0.05], size: [0.4, 0.4, 0.1], friction: 0.5}
+"""
+
+
+def _material(fd):
+    inspector = fd.scene_graph.model_inspector()
+    out = {}
+    for gid in inspector.GetAllGeometryIds(Role.kProximity):
+        props = inspector.GetProximityProperties(gid)
+        out[inspector.GetName(gid)] = {
+            key: props.GetProperty("material", key) if props.HasProperty("material", key)
+            else None for key in MATERIAL}
+    return out
+
+
+def _combined_dissipation(k1, d1, k2, d2):
+    # Drake's rule for a pair (multibody/plant/contact_properties.cc): each geometry's
+    # dissipation weighted by the other's stiffness
+    return (k2 * d1 + k1 * d2) / (k1 + k2)
+
+
+def test_every_collision_geometry_sets_every_contact_parameter():
+    fd = MakeFallDiagram(load_scenario(data=SCENARIO), method="stiff")
+    material = _material(fd)
+    assert len(material) == 17 + 2  # the robot, the floor and the step
+    missing = {name: [k for k, v in m.items() if v is None]
+               for name, m in material.items() if None in m.values()}
+    assert not missing, f"contact parameters left to Drake's defaults: {missing}"
+
+
+def test_scenario_contact_parameters_reach_the_scene_graph():
+    fd = MakeFallDiagram(load_scenario(data=SCENARIO), method="stiff")
+    material = _material(fd)
+    floor, step = material["floor"], material["env/step"]
+    assert floor["point_contact_stiffness"] == 2.0e7
+    assert floor["hunt_crossley_dissipation"] == 0.9
+    assert floor["relaxation_time"] == 0.002
+    assert floor["coulomb_friction"].dynamic_friction() == 0.6
+    assert step["coulomb_friction"].static_friction() == 0.5
+    assert step["hunt_crossley_dissipation"] == 0.9
+    sole = material["hrp4::r_sole_toe_left"]
+    # the model file's pads (models/hrp4): 3e5 N/m, 1.8 s/m
+    assert sole["point_contact_stiffness"] == 3.0e5
+    assert sole["hunt_crossley_dissipation"] == 1.8
+
+
+def test_pad_overrides_replace_every_robot_geometry():
+    s = load_scenario(data=SCENARIO)
+    s.model.pad_stiffness = 1.5e5
+    s.model.pad_dissipation = 0.7
+    material = _material(MakeFallDiagram(s, method="stiff"))
+    robot = {n: m for n, m in material.items() if n.startswith("hrp4::")}
+    assert len(robot) == 17
+    assert {m["point_contact_stiffness"] for m in robot.values()} == {1.5e5}
+    assert {m["hunt_crossley_dissipation"] for m in robot.values()} == {0.7}
+    # what the sole-floor pair then gets
+    d = _combined_dissipation(1.5e5, 0.7, 2.0e7, 0.9)
+    assert d == pytest.approx(0.7015, abs=1e-4)
+
+
+def test_default_pair_dissipation_is_the_pads():
+    material = _material(MakeFallDiagram(load_scenario(data="d:\n  duration: 0.1\n"),
+                                         method="stiff"))
+    sole, floor = material["hrp4::r_sole_heel_right"], material["floor"]
+    d = _combined_dissipation(sole["point_contact_stiffness"], sole["hunt_crossley_dissipation"],
+                              floor["point_contact_stiffness"], floor["hunt_crossley_dissipation"])
+    assert d == pytest.approx(sole["hunt_crossley_dissipation"], rel=1e-12)
+
+
+@pytest.mark.parametrize("text, field", [
+    ("s:\n  model: {pad_stiffness: 0.0}\n", "model.pad_stiffness"),
+    ("s:\n  model: {pad_dissipation: -1.0}\n", "model.pad_dissipation"),
+    ("s:\n  environment: {floor_dissipation: -0.1}\n", "environment.floor_dissipation"),
+])
+def test_bad_contact_parameters_name_the_field(text, field):
+    with pytest.raises(ScenarioError, match=field.replace(".", r"\.")):
+        load_scenario(data=text)

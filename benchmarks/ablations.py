@@ -53,7 +53,7 @@ def apply(scenario, changes: dict) -> None:
 
 
 def torso_tilt_time(r, threshold: float = 1.0):
-    plant, robot = r.fall.plant, r.fall.robot
+    plant, robot = r.fall.robot.plant, r.fall.robot
     ctx = plant.CreateDefaultContext()
     for t, x in zip(r.logs["t"][::10], r.logs["state"][::10]):
         plant.SetPositionsAndVelocities(ctx, x)

@@ -1,6 +1,7 @@
 """Wall time and real-time factor of the 2 s, 1 m drop per method (median of N runs).
 
     python benchmarks/bench_drop.py [--runs 5] [--methods stiff,oneshot,zero,adaptive]
+        [--contact-model hydroelastic_with_fallback]
 
 Runs every method once per round, round after round, so that the machine's load drifts
 evenly over the methods; prints a markdown table (median, min, max; ratio to stiff) and the
@@ -27,8 +28,12 @@ def main() -> None:
     p.add_argument("--methods", default="stiff,oneshot,zero,adaptive")
     p.add_argument("--scenario-file", default=str(Path(__file__).resolve().parents[1]
                                                    / "scenarios" / "drop_1m.yaml"))
+    p.add_argument("--contact-model", default=None,
+                   help="override plant.contact_model (point, hydroelastic_with_fallback)")
     args = p.parse_args()
     scenario = load_scenario(args.scenario_file)
+    if args.contact_model:
+        scenario.plant.contact_model = args.contact_model
     methods = args.methods.split(",")
     walls = {m: [] for m in methods}
     extra = {m: {} for m in methods}

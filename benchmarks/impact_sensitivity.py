@@ -1,5 +1,6 @@
 """How the 1 m drop's impact depends on modelling choices nobody measured on the robot:
-pad stiffness and dissipation, floor dissipation, plant step (docs/impact_physics.md).
+pad stiffness and dissipation, floor dissipation, plant step, contact model
+(docs/impact_physics.md).
 
     python benchmarks/impact_sensitivity.py [--workers 2] [--duration 5.0]
     python benchmarks/impact_sensitivity.py --restitution
@@ -38,6 +39,11 @@ CELLS = (
     ("floor dissipation 50 s/m (about Drake's default)", {"environment.floor_dissipation": 50.0}),
     ("plant step 0.5 ms", {"plant.time_step": 0.0005}),
     ("plant step 0.25 ms", {"plant.time_step": 0.00025}),
+    ("hydroelastic pads (soles, knees, hands: 6e8 Pa)",
+     {"plant.contact_model": "hydroelastic_with_fallback"}),
+    ("plant step 0.1 ms", {"plant.time_step": 0.0001}),
+    ("series-elastic drives (CSF K3 gear stiffness), 0.1 ms",
+     {"actuators.model": "series_elastic", "plant.time_step": 0.0001}),
 )
 
 
@@ -59,7 +65,10 @@ def _one(job):
     s.recording.enabled = False
     for k, v in changes.items():
         _set(s, k, v)
-    m = run(s, method, record=False).metrics
+    try:
+        m = run(s, method, record=False).metrics
+    except Exception as e:  # a run that diverges is a result of its cell
+        return cell, method, {"failed": " ".join(str(e).split())[:120]}
     robot_knee = m["peak_gear_torque_Nm"]["R_KNEE_P"]
     margins = m["joint_limit_margin_rad"]
     return cell, method, {
@@ -147,6 +156,8 @@ def main(argv=None) -> int:
     base = CELLS[0][0]
 
     def order(cell):
+        if any("failed" in res[(cell, m)] for m in METHODS):
+            return None
         return tuple(sorted(METHODS, key=lambda m: res[(cell, m)]["peak10"]))
 
     print("| cell | method | IMU peak (m/s²) | 10 ms peak | after 10 ms | peak sole force (kN) "
@@ -155,12 +166,15 @@ def main(argv=None) -> int:
     for cell, _ in CELLS:
         for m in METHODS:
             r = res[(cell, m)]
+            if "failed" in r:
+                print(f"| {cell} | {m} | failed: {r['failed']} | | | | | | | |")
+                continue
             print(f"| {cell} | {m} | {r['peak']:.0f} | {r['peak10']:.0f} | "
                   f"{r['after10']:.0f} | {r['sole'] / 1e3:.1f} | {r['knee_gear']:.0f} | "
                   f"{r['knee_margin']:.3f} | {'yes' if r['standing'] else 'no'} | "
                   + ("" if m != METHODS[0] else
-                     ("yes" if order(cell) == order(base) else
-                      "no: " + " < ".join(order(cell)))) + " |")
+                     ("–" if order(cell) is None else "yes" if order(cell) == order(base)
+                      else "no: " + " < ".join(order(cell)))) + " |")
     return 0
 
 

@@ -296,6 +296,11 @@ class ModelConfig:
     # otherwise: 3e5 N/m and 1.8 s/m for models/hrp4, docs/model.md).
     pad_stiffness: float | None = None
     pad_dissipation: float | None = None
+    # Hydroelastic modulus (Pa) of the soles', knees' and hands' spheres under
+    # plant.contact_model "hydroelastic_with_fallback". A compliant sphere pressed a depth d
+    # into a rigid plane carries F = pi E d^2 whatever its radius: 6e8 Pa gives the point
+    # model's standing compression (0.16 mm per sole corner, docs/impact_physics.md).
+    hydroelastic_modulus: float = 6.0e8
 
 
 @dc.dataclass
@@ -591,6 +596,21 @@ class StopAtRestConfig:
 
 
 @dc.dataclass
+class ActuatorsConfig:
+    # Drive model (docs/impact_physics.md, "The drives"): "rigid", the rotor's inertia
+    # reflected on its joint; "series_elastic", the rotor behind the gear's torsional
+    # stiffness, the PD on the motor-side angle. The controllers' model stays rigid.
+    model: str = "rigid"
+    # series_elastic: gear torsional stiffness (N m/rad) per HRP-4 motor; a motor not listed
+    # takes the K3 of the smallest Harmonic Drive CSF size whose momentary peak torque
+    # covers its torque limit (fall_diagram.drives.HARMONIC_DRIVE_CSF).
+    gear_stiffness: dict[str, float] = dc.field(default_factory=dict)
+    # series_elastic: gear damping as a ratio of the rotor-on-spring mode's critical
+    # damping, b = 2 zeta sqrt(k I_r).
+    damping_ratio: float = 0.05
+
+
+@dc.dataclass
 class Scenario:
     # Simulated time (s).
     duration: float = 2.0
@@ -600,6 +620,7 @@ class Scenario:
     # Drake's MultibodyPlantConfig (time_step, contact_model, discrete_contact_approximation, ...).
     plant: MultibodyPlantConfig = dc.field(default_factory=_default_plant_config)
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
+    actuators: ActuatorsConfig = dc.field(default_factory=ActuatorsConfig)
     # External pushes that start a fall (ExternallyAppliedSpatialForce).
     pushes: list[PushConfig] = dc.field(default_factory=list)
     fall_detection: FallDetectionConfig = dc.field(default_factory=FallDetectionConfig)

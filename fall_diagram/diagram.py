@@ -6,7 +6,9 @@ import dataclasses as dc
 
 import numpy as np
 from pydrake.geometry import (
+    AddCompliantHydroelasticProperties,
     AddContactMaterial,
+    AddRigidHydroelasticProperties,
     Box,
     Meshcat,
     MeshcatVisualizer,
@@ -14,6 +16,7 @@ from pydrake.geometry import (
     ProximityProperties,
     Role,
     RoleAssign,
+    Sphere,
 )
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
@@ -28,9 +31,24 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Ve
 from pydrake.systems.sensors import Accelerometer
 
 from fall_diagram.arm_workspace import load_arm_workspace
+from fall_diagram.drives import (
+    MotorSideState,
+    SeriesElasticDrives,
+    add_series_elastic_drives,
+    highest_mode_frequency,
+)
 from fall_diagram.landing import DEFAULT_FRAMES, Surface, box_surfaces
 from fall_diagram.reshaping import Reshaper
-from fall_diagram.robot import IMU_BODY, IMU_OFFSET, SOLE_FRAMES, Robot, default_gains, make_parser
+from fall_diagram.robot import (
+    HRP4_IMPACT_BODIES,
+    HRP4_MOTORS,
+    IMU_BODY,
+    IMU_OFFSET,
+    SOLE_FRAMES,
+    Robot,
+    default_gains,
+    make_parser,
+)
 from fall_diagram.scenario import Scenario, ScenarioError, resolve_path
 from fall_diagram.systems.adaptive_controller import AdaptiveGains
 from fall_diagram.systems.fall_detector import FallDetector
@@ -69,10 +87,22 @@ class FallDiagram:
     flight: FlightController | None = None  # a feet-first flight: soles placed for touchdown
     meshcat: Meshcat | None = None
     visualizer: MeshcatVisualizer | None = None
+    # actuators.model series_elastic: the rotors (fall_diagram.drives), and the diagram that
+    # owns the controllers' rigid plant (robot.plant)
+    drives: SeriesElasticDrives | None = None
+    control_diagram: Diagram | None = None
 
     def set_initial_state(self, root_context) -> None:
         plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
-        self.plant.SetPositionsAndVelocities(plant_context, self.robot.model_instance, self.x0)
+        self.plant.SetPositionsAndVelocities(plant_context, self.plant.GetModelInstanceByName(
+            self.robot.plant.GetModelInstanceName(self.robot.model_instance)), self.x0)
+        if self.drives is not None:  # each rotor at its joint's angle and speed: no deflection
+            nq = self.robot.plant.num_positions()
+            d = self.drives
+            x = np.zeros(len(d.rotor_q) + len(d.rotor_v))
+            x[d.rotor_q] = self.x0[self.robot.q_index]
+            x[len(d.rotor_q) + d.rotor_v] = self.x0[nq + self.robot.v_index]
+            self.plant.SetPositionsAndVelocities(plant_context, d.instance, x)
 
 
 def _add_robot(plant: MultibodyPlant, scenario: Scenario):
@@ -111,7 +141,87 @@ def _override_pads(plant: MultibodyPlant, scene_graph, instance, model) -> None:
             scene_graph.AssignRole(plant.get_source_id(), gid, props, RoleAssign.kReplace)
 
 
-def _environment_properties(env, friction: float) -> ProximityProperties:
+HYDROELASTIC_MODELS = ("hydroelastic_with_fallback",)
+
+
+def _hydroelastic_pads(plant: MultibodyPlant, scene_graph, instance, scenario) -> None:
+    """With `plant.contact_model: hydroelastic_with_fallback`, the collision geometries of
+    the impact bodies (soles, knees, hands) become compliant hydroelastic spheres of modulus
+    `model.hydroelastic_modulus`; the rest of the robot keeps point contact. The floor and
+    the boxes are rigid hydroelastic (`_environment_properties`)."""
+    if scenario.plant.contact_model not in HYDROELASTIC_MODELS:
+        return
+    inspector = scene_graph.model_inspector()
+    names = scenario.model.name_map
+    for spec in HRP4_IMPACT_BODIES:
+        body = plant.GetBodyByName(names.get(spec.body, spec.body), instance)
+        for gid in plant.GetCollisionGeometriesForBody(body):
+            shape = inspector.GetShape(gid)
+            if not isinstance(shape, Sphere):
+                raise ScenarioError(
+                    f"scenario '{scenario.name}': field 'plant.contact_model': hydroelastic pads "
+                    f"need sphere collision geometry, and '{inspector.GetName(gid)}' is a "
+                    f"{type(shape).__name__}")
+            props = ProximityProperties(inspector.GetProximityProperties(gid))
+            # a mesh resolution of half the radius: a fifth gives the same 1 m drop within 1 %
+            # (per-sample IMU peak 3815 vs 3778 m/s^2) at half the speed (docs/impact_physics.md)
+            AddCompliantHydroelasticProperties(shape.radius() / 2.0,
+                                               scenario.model.hydroelastic_modulus, props)
+            scene_graph.AssignRole(plant.get_source_id(), gid, props, RoleAssign.kReplace)
+
+
+def _control_plant(scenario: Scenario):
+    """A plant with the robot alone and its rigid drives (the model file's), for the
+    controllers when the simulation's drives are series-elastic. Returns the diagram that
+    owns it (keep it alive), the plant, the robot's instance and the SceneGraph."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(scenario.plant, builder)
+    plant.set_name("control_plant")
+    instance = _add_robot(plant, scenario)
+    _override_pads(plant, scene_graph, instance, scenario.model)
+    plant.Finalize()
+    return builder.Build(), plant, instance, scene_graph
+
+
+# Series-elastic drives: the explicit plant step must resolve the gear springs' highest mode
+# with omega * time_step at most this. 0.91 diverged in the servo-off 1 m drop (0.25 ms step),
+# 0.45 ran (0.125 ms); explicit integration alone is stable up to 2 (docs/impact_physics.md).
+GEAR_MODE_STEP_LIMIT = 0.5
+
+
+def _check_gear_modes(plant, instance, sea, x0, scenario) -> None:
+    context = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(context, instance, x0)
+    omega, motor = highest_mode_frequency(plant, context, sea)
+    h = scenario.plant.time_step
+    if omega * h > GEAR_MODE_STEP_LIMIT:
+        raise ScenarioError(
+            f"scenario '{scenario.name}': field 'plant.time_step': the series-elastic drives' "
+            f"highest mode ({omega:.0f} rad/s, {motor}'s gear) needs a plant step of at most "
+            f"{GEAR_MODE_STEP_LIMIT / omega:.2e} s (omega h <= {GEAR_MODE_STEP_LIMIT}), not {h:g} s")
+
+
+def _check_same_layout(plant, instance, control_plant, control_instance) -> None:
+    """The simulation plant's robot state must read as the control plant's: every joint's
+    coordinates at the same place of the robot's state vector."""
+    nq, nv = plant.num_positions(), plant.num_velocities()
+    q_of = list(plant.GetPositionsFromArray(instance, np.arange(nq, dtype=float)))
+    v_of = list(plant.GetVelocitiesFromArray(instance, np.arange(nv, dtype=float)))
+    for j in control_plant.GetJointIndices(control_instance):
+        cj = control_plant.get_joint(j)
+        sj = plant.GetJointByName(cj.name(), instance)
+        for k in range(cj.num_positions()):
+            if q_of.index(float(sj.position_start() + k)) != cj.position_start() + k:
+                raise RuntimeError(f"series-elastic drives: joint '{cj.name()}' has another "
+                                   "place in the simulation plant's robot state")
+        for k in range(cj.num_velocities()):
+            if v_of.index(float(sj.velocity_start() + k)) != cj.velocity_start() + k:
+                raise RuntimeError(f"series-elastic drives: joint '{cj.name()}' has another "
+                                   "place in the simulation plant's robot state")
+
+
+def _environment_properties(env, friction: float, hydroelastic: bool = False
+                            ) -> ProximityProperties:
     props = ProximityProperties()
     AddContactMaterial(
         friction=CoulombFriction(friction, friction),
@@ -122,6 +232,8 @@ def _environment_properties(env, friction: float) -> ProximityProperties:
     # SAP's linear dissipation; Drake combines a pair's stiffnesses in series and adds their
     # relaxation times, so the robot's pads set the contact's compliance on a stiff floor.
     props.AddProperty("material", "relaxation_time", env.floor_relaxation_time)
+    if hydroelastic:
+        AddRigidHydroelasticProperties(props)
     return props
 
 
@@ -129,7 +241,8 @@ def _add_environment(plant: MultibodyPlant, scenario: Scenario) -> list:
     """The floor and the scenario's boxes, welded to the world; returns the landing
     surfaces (the paper's map of planar surfaces, IV step 2)."""
     env = scenario.environment
-    props = _environment_properties(env, env.floor_friction)
+    hydro = scenario.plant.contact_model in HYDROELASTIC_MODELS
+    props = _environment_properties(env, env.floor_friction, hydro)
     # A thick box rather than a HalfSpace: same point contact, and no deformable-contact
     # warning from Drake.
     X_WF = RigidTransform([0.0, 0.0, env.floor_height - 0.5])
@@ -149,7 +262,7 @@ def _add_environment(plant: MultibodyPlant, scenario: Scenario) -> list:
         X_WB = RigidTransform(RollPitchYaw(box.rpy), box.center)
         shape = Box(*box.size)
         plant.RegisterCollisionGeometry(plant.world_body(), X_WB, shape, f"env/{box.name}",
-                                        _environment_properties(env, box.friction))
+                                        _environment_properties(env, box.friction, hydro))
         plant.RegisterVisualGeometry(plant.world_body(), X_WB, shape,
                                      f"env/{box.name}_visual", np.array(box.color))
         if box.landing_faces:
@@ -280,28 +393,58 @@ def MakeFallDiagram(
     plant.set_name("plant")
     model_instance = _add_robot(plant, scenario)
     _override_pads(plant, scene_graph, model_instance, scenario.model)
+    _hydroelastic_pads(plant, scene_graph, model_instance, scenario)
+    sea = None
+    if scenario.actuators.model == "series_elastic":
+        names = {scenario.model.name_map.get(m, m): m for m in HRP4_MOTORS}
+        try:
+            sea = add_series_elastic_drives(plant, model_instance, names, scenario.actuators)
+        except ValueError as e:
+            raise ScenarioError(f"scenario '{scenario.name}': field 'actuators.model': {e}"
+                                ) from None
     surfaces = _add_environment(plant, scenario)
     plant.Finalize()
+    control = None
+    if sea is None:
+        robot_plant, robot_instance, robot_sg = plant, model_instance, scene_graph
+    else:
+        # the controllers' model: the same robot with rigid drives, in a plant of its own
+        sea.resolve_indices(plant)
+        control, robot_plant, robot_instance, robot_sg = _control_plant(scenario)
     try:
-        robot = Robot(plant, model_instance, scenario.model.name_map, scene_graph)
+        robot = Robot(robot_plant, robot_instance, scenario.model.name_map, robot_sg)
     except (ValueError, KeyError) as e:
         raise ScenarioError(f"scenario '{scenario.name}': field 'model': {e}") from None
+    if sea is not None:
+        _check_same_layout(plant, model_instance, robot_plant, robot_instance)
     x0 = initial_state(robot, scenario)
+    if sea is not None:
+        _check_gear_modes(plant, model_instance, sea, x0, scenario)
     q_init = robot.joint_positions(x0)  # the robot is the plant's only model with state
     dt = scenario.plant.time_step
     step = dt if c.impact_triggered_tick else None
     kp_stiff, kd_stiff = stiff_gains(robot, scenario)
 
     state = plant.get_state_output_port(model_instance)
-    kinematics = builder.AddNamedSystem("kinematics", RobotKinematics(plant))
+    kinematics = builder.AddNamedSystem("kinematics", RobotKinematics(robot.plant))
     builder.Connect(state, kinematics.GetInputPort("state"))
     kin = kinematics.GetOutputPort("kinematics")
     pd = builder.AddNamedSystem("pd_actuator", PdActuator.for_robot(robot))
     monitor = builder.AddNamedSystem(
         "impact_monitor",
-        ImpactMonitor(robot, c.impact_force_threshold, dt, scene_graph.model_inspector()),
+        ImpactMonitor(robot, c.impact_force_threshold, dt, scene_graph.model_inspector(),
+                      contact_plant=plant),
     )
-    builder.Connect(state, pd.GetInputPort("state"))
+    if sea is None:
+        builder.Connect(state, pd.GetInputPort("state"))
+    else:
+        motor_side = builder.AddNamedSystem("motor_side_state", MotorSideState(
+            robot.plant.num_positions(), robot.plant.num_velocities(), robot.q_index,
+            robot.v_index, sea))
+        builder.Connect(state, motor_side.GetInputPort("state"))
+        builder.Connect(plant.get_state_output_port(sea.instance),
+                        motor_side.GetInputPort("rotor_state"))
+        builder.Connect(motor_side.GetOutputPort("motor_side_state"), pd.GetInputPort("state"))
     builder.Connect(state, monitor.GetInputPort("state"))
     builder.Connect(plant.get_contact_results_output_port(), monitor.GetInputPort("contact_results"))
     detector = builder.AddNamedSystem(
@@ -398,7 +541,14 @@ def MakeFallDiagram(
         builder.Connect(stance_mask, selector.GetInputPort("override"))
     for name in ("q_ref", "v_ref", "kp", "kd"):
         builder.Connect(selector.GetOutputPort(name), pd.GetInputPort(name))
-    builder.Connect(pd.GetOutputPort("actuation"), plant.get_actuation_input_port(model_instance))
+    if sea is None:
+        builder.Connect(pd.GetOutputPort("actuation"),
+                        plant.get_actuation_input_port(model_instance))
+    else:  # the motors drive the rotors; the link joints carry no actuator input
+        builder.Connect(pd.GetOutputPort("actuation"), plant.get_actuation_input_port(sea.instance))
+        idle = builder.AddNamedSystem("link_joints_unactuated",
+                                      ConstantVectorSource(np.zeros(robot.nu)))
+        builder.Connect(idle.get_output_port(), plant.get_actuation_input_port(model_instance))
     if scenario.pushes:
         try:
             pushes = [(robot.body(p.body).index(), p.point, p.force, p.start, p.duration)
@@ -437,6 +587,8 @@ def MakeFallDiagram(
         loggers[name] = sink
 
     log("state", state)
+    if sea is not None:
+        log("rotor_state", plant.get_state_output_port(sea.instance))
     log("imu", imu.get_measurement_output_port())
     log("tau_unclipped", pd.GetOutputPort("tau_unclipped"))
     log("actuation", pd.GetOutputPort("actuation"))
@@ -493,5 +645,6 @@ def MakeFallDiagram(
         diagram=diagram, plant=plant, scene_graph=scene_graph, robot=robot, gains=gains,
         monitor=monitor, pd=pd, loggers=loggers, scenario=scenario, method=method, x0=x0,
         surfaces=surfaces, detector=detector, rest=rest, preimpact=preimpact, stance=stance,
-        flight=flight, meshcat=meshcat, visualizer=visualizer,
+        flight=flight, meshcat=meshcat, visualizer=visualizer, drives=sea,
+        control_diagram=control,
     )

@@ -63,7 +63,7 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
                     sim_time_s: float | None = None) -> dict:
     """Metrics of a finished run. `fall` is the FallDiagram, `logs` the arrays of log.npz."""
     robot = fall.robot
-    plant = fall.plant
+    plant = robot.plant  # the robot's model (series-elastic drives: the control plant)
     scenario = fall.scenario
     t = logs["t"]
     dt = float(np.median(np.diff(t))) if len(t) > 1 else scenario.plant.time_step
@@ -217,20 +217,35 @@ def gear_torques(actuation: np.ndarray, v: np.ndarray, dt: float,
     return actuation[:-1] - reflected_inertia * qdd
 
 
+def spring_torques(fall, logs: dict) -> np.ndarray:
+    """Series-elastic drives: the gear's torque k (theta_m - q) + b (thetadot_m - qdot) per
+    sample and HRP-4 motor (the torque the gear applies to its rotor's link)."""
+    robot, d = fall.robot, fall.drives
+    nq = robot.plant.num_positions()
+    a = robot.actuator_index  # motor i -> actuator (and drive) number
+    x, r = logs["state"], logs["rotor_state"]
+    th, thd = r[:, d.rotor_q[a]], r[:, len(d.rotor_q) + d.rotor_v[a]]
+    q, qd = x[:, robot.q_index], x[:, nq + robot.v_index]
+    return d.stiffness[a] * (th - q) + d.damping[a] * (thd - qd)
+
+
 def drive_metrics(fall, logs: dict, dt: float, t_impact: float | None) -> dict:
     """Damage figures of the drives: peak gear (transmission) torque per joint against
     the motor's torque limit, and the peak joint acceleration in the 50 ms after the first
     impact (docs/campaigns.md, "Damage metrics")."""
     robot = fall.robot
     x = logs["state"]
-    v = x[:, fall.plant.num_positions() + robot.v_index]
+    v = x[:, robot.plant.num_positions() + robot.v_index]
     u = logs["actuation"][:, robot.actuator_index]
     m: dict = {}
     if len(x) < 2:
         return dict(peak_gear_torque_Nm={}, peak_gear_torque_ratio=None,
                     peak_gear_torque_joint=None, peak_joint_accel_radps2=None,
                     peak_joint_accel_joint=None)
-    gear = np.abs(gear_torques(u, v, dt, robot.reflected_inertia))
+    if fall.drives is not None and "rotor_state" in logs:
+        gear = np.abs(spring_torques(fall, logs))
+    else:
+        gear = np.abs(gear_torques(u, v, dt, robot.reflected_inertia))
     peak = gear.max(axis=0)
     ratio = peak / robot.effort_limit
     m["peak_gear_torque_Nm"] = {n: float(p) for n, p in zip(robot.motors, peak)}
@@ -348,8 +363,8 @@ def gain_metrics(fall, logs: dict, m: dict) -> dict:
 
 
 def _speed_at(fall, x: np.ndarray, body) -> float:
-    ctx = fall.plant.CreateDefaultContext()
-    fall.plant.SetPositionsAndVelocities(ctx, fall.robot.model_instance, x)
+    ctx = fall.robot.plant.CreateDefaultContext()
+    fall.robot.plant.SetPositionsAndVelocities(ctx, fall.robot.model_instance, x)
     return float(np.linalg.norm(body.EvalSpatialVelocityInWorld(ctx).translational()))
 
 
@@ -359,7 +374,7 @@ def capture_point_outside_feet(fall, ctx) -> float:
     corners, projected on the floor) at the state in ctx; negative inside. At touchdown it
     says whether the landing can be held without a step: outside, no ZMP under the feet
     stops the linear inverted pendulum (only a hip motion's angular momentum or a step can)."""
-    plant, robot = fall.plant, fall.robot
+    plant, robot = fall.robot.plant, fall.robot
     c = plant.CalcCenterOfMassPositionInWorld(ctx)
     c_dot = plant.CalcCenterOfMassTranslationalVelocityInWorld(ctx)
     g = float(np.linalg.norm(plant.gravity_field().gravity_vector()))
@@ -389,8 +404,8 @@ def _outcome_metrics(fall, logs: dict, m: dict, touched: dict) -> dict:
     robot, scenario = fall.robot, fall.scenario
     t, x = logs["t"], logs["state"]
     out: dict = {}
-    ctx = fall.plant.CreateDefaultContext()
-    fall.plant.SetPositionsAndVelocities(ctx, robot.model_instance, x[-1])
+    ctx = fall.robot.plant.CreateDefaultContext()
+    fall.robot.plant.SetPositionsAndVelocities(ctx, robot.model_instance, x[-1])
     R_WT = robot.body("torso").EvalPoseInWorld(ctx).rotation().matrix()
     tilt = float(np.arccos(np.clip(R_WT[2, 2], -1.0, 1.0)))
     out["final_torso_tilt_rad"] = tilt
@@ -416,7 +431,7 @@ def _outcome_metrics(fall, logs: dict, m: dict, touched: dict) -> dict:
     out["time_to_rest_s"] = float(rest_since - (t_first or 0.0)) if rested else None
 
     q = x[:, robot.q_index]
-    v = x[:, fall.plant.num_positions() + robot.v_index]
+    v = x[:, robot.plant.num_positions() + robot.v_index]
     arrivals = stop_arrivals(q, v, robot.lower, robot.upper)
     out["stop_arrivals"] = len(arrivals)
     per_joint: dict[str, int] = {}
@@ -485,7 +500,7 @@ def _landing_metrics(fall, logs: dict, touched: dict) -> dict:
         out_front = bool(layout.get(plans[k], f"{hand}.front") > 0.5)
     out["landing_plan"] = {"time_s": float(t_plan[k]), "hands": plan,
                            "front": out_front if plan else None}
-    robot, plant = fall.robot, fall.plant
+    robot, plant = fall.robot, fall.robot.plant
     t, x = logs["t"], logs["state"]
     ctx = plant.CreateDefaultContext()
     dist = {}

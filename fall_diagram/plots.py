@@ -145,7 +145,7 @@ def plot_gear_torques(runs: dict, path: Path, joints=RIGHT_LEG_PITCH,
     gains (docs/campaigns.md, "Damage metrics")."""
     def gear(r, i):
         robot = r.fall.robot
-        v = r.logs["state"][:, r.fall.plant.num_positions() + robot.v_index[i]][:, None]
+        v = r.logs["state"][:, r.fall.robot.plant.num_positions() + robot.v_index[i]][:, None]
         u = r.logs["actuation"][:, robot.actuator_index[i]][:, None]
         dt = float(np.median(np.diff(r.logs["t"])))
         return r.logs["t"][:-1], gear_torques(u, v, dt, robot.reflected_inertia[i:i + 1])[:, 0]

@@ -249,6 +249,20 @@ def validate_scenario(s: Scenario, where: str) -> None:
         value = getattr(s.model, field)
         _check(value is None or value > 0 or (field == "pad_dissipation" and value == 0),
                where, f"model.{field}", "must be > 0" if field == "pad_stiffness" else ">= 0")
+    _check(s.actuators.model in ("rigid", "series_elastic"), where, "actuators.model",
+           "'rigid' or 'series_elastic'")
+    _check(s.actuators.damping_ratio >= 0, where, "actuators.damping_ratio", "must be >= 0")
+    from fall_diagram.robot import HRP4_MOTORS as _MOTORS
+    for motor, k in s.actuators.gear_stiffness.items():
+        _check(motor in _MOTORS, where, f"actuators.gear_stiffness.{motor}",
+               "is not an HRP-4 motor name")
+        _check(k > 0, where, f"actuators.gear_stiffness.{motor}", "must be > 0")
+    _check(s.model.hydroelastic_modulus > 0, where, "model.hydroelastic_modulus", "must be > 0")
+    _check(s.plant.contact_model in ("point", "hydroelastic_with_fallback"), where,
+           "plant.contact_model",
+           "'point' or 'hydroelastic_with_fallback' (hydroelastic pads on the soles, knees and "
+           "hands, point contact elsewhere); strict 'hydroelastic' needs every geometry "
+           "hydroelastic")
     _check(s.environment.floor_dissipation >= 0, where, "environment.floor_dissipation",
            "must be >= 0")
     _check(

@@ -104,3 +104,49 @@ def test_default_pair_dissipation_is_the_pads():
 def test_bad_contact_parameters_name_the_field(text, field):
     with pytest.raises(ScenarioError, match=field.replace(".", r"\.")):
         load_scenario(data=text)
+
+
+HYDRO = """
+hydro:
+  duration: {duration}
+  initial: {{drop_height: {height}}}
+  plant: {{contact_model: hydroelastic_with_fallback}}
+  fall_detection: {{enabled: false}}
+  recording: {{enabled: false}}
+"""
+
+
+def test_hydroelastic_pads_carry_the_standing_robot():
+    """Standing on hydroelastic sole spheres: the contact results hold hydroelastic surfaces
+    between the soles and the floor, and they carry the robot's weight."""
+    from pydrake.systems.analysis import Simulator
+
+    s = load_scenario(data=HYDRO.format(duration=0.5, height=0.0))
+    fd = MakeFallDiagram(s, method="stiff")
+    simulator = Simulator(fd.diagram)
+    fd.set_initial_state(simulator.get_mutable_context())
+    simulator.AdvanceTo(0.5)
+    plant_context = fd.plant.GetMyContextFromRoot(simulator.get_context())
+    results = fd.plant.get_contact_results_output_port().Eval(plant_context)
+    assert results.num_hydroelastic_contacts() >= 2
+    assert results.num_point_pair_contacts() == 0  # nothing but the soles touches
+    forces = fd.monitor.normal_forces(results)
+    weight = fd.plant.CalcTotalMass(plant_context) * 9.81
+    assert forces[0] + forces[1] == pytest.approx(weight, rel=0.05)
+
+
+def test_drop_under_hydroelastic_contact():
+    """The 1 m drop under hydroelastic pads: the soles' impact starts the post-impact stage
+    at the free-fall touchdown time, adaptive is softer than stiff over the first 10 ms,
+    and both still stand 1 s after the touchdown."""
+    from fall_diagram.simulate import run
+
+    s = load_scenario(data=HYDRO.format(duration=1.5, height=1.0))
+    runs = {m: run(s, m, record=False).metrics for m in ("stiff", "adaptive")}
+    for m in runs.values():
+        assert m["first_impact_body"] in ("r_sole", "l_sole")
+        assert m["impact_time_s"] == pytest.approx(0.4515, abs=0.002)
+        assert m["final_torso_tilt_rad"] < 0.3
+    a, st = runs["adaptive"], runs["stiff"]
+    assert a["peak_imu_accel_z_filtered_mps2"] < st["peak_imu_accel_z_filtered_mps2"]
+    assert a["qp_failures"] == 0

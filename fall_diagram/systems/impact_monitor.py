@@ -36,9 +36,12 @@ class ImpactMonitor(LeafSystem):
     """
 
     def __init__(self, robot: Robot, force_threshold: float, period: float, inspector=None,
-                 min_free_time: float = 0.05):
+                 min_free_time: float = 0.05, contact_plant=None):
+        """`contact_plant`: the plant whose contact results come in, when it is not
+        robot.plant (series-elastic drives: the robot's bodies have the same indices)."""
         super().__init__()
         self._robot = robot
+        self._contact_plant = robot.plant if contact_plant is None else contact_plant
         self._threshold = float(force_threshold)
         self._inspector = inspector
         nb = len(robot.impact_bodies)
@@ -89,7 +92,7 @@ class ImpactMonitor(LeafSystem):
             add(int(info.bodyA_index()), fn)
             add(int(info.bodyB_index()), fn)
         if self._inspector is not None:
-            plant = robot.plant
+            plant = self._contact_plant
             for i in range(contact_results.num_hydroelastic_contacts()):
                 info = contact_results.hydroelastic_contact_info(i)
                 surface = info.contact_surface()

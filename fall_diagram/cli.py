@@ -32,6 +32,8 @@ TABLE = (
     ("peak_sole_force", "peak sole force (N)", "{:.0f}"),
     ("peak_gear_torque_ratio", "peak gear τ/τ_max", "{:.2f}"),
     ("peak_gear_torque_joint", "at joint", "{}"),
+    ("peak_gear_torque_momentary_ratio", "peak gear τ / gear's momentary peak", "{:.2f}"),
+    ("peak_gear_torque_momentary_joint", "at joint", "{}"),
     ("peak_joint_accel_radps2", "peak joint q̈ at impact (rad/s²)", "{:.0f}"),
     ("torso_impact_speed_mps", "torso impact v (m/s)", "{:.2f}"),
     ("head_impact_speed_mps", "head impact v (m/s)", "{:.2f}"),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fall_diagram.drives import HARMONIC_DRIVE_CSF, drive_size
 from fall_diagram.landing import HANDS
 from fall_diagram.layouts import (
     FALL_STATE,
@@ -240,7 +241,8 @@ def drive_metrics(fall, logs: dict, dt: float, t_impact: float | None) -> dict:
     m: dict = {}
     if len(x) < 2:
         return dict(peak_gear_torque_Nm={}, peak_gear_torque_ratio=None,
-                    peak_gear_torque_joint=None, peak_joint_accel_radps2=None,
+                    peak_gear_torque_joint=None, peak_gear_torque_momentary_ratio=None,
+                    peak_gear_torque_momentary_joint=None, peak_joint_accel_radps2=None,
                     peak_joint_accel_joint=None)
     if fall.drives is not None and "rotor_state" in logs:
         gear = np.abs(spring_torques(fall, logs))
@@ -251,6 +253,12 @@ def drive_metrics(fall, logs: dict, dt: float, t_impact: float | None) -> dict:
     m["peak_gear_torque_Nm"] = {n: float(p) for n, p in zip(robot.motors, peak)}
     m["peak_gear_torque_ratio"] = float(ratio.max())
     m["peak_gear_torque_joint"] = robot.motors[int(np.argmax(ratio))]
+    # against the rated momentary peak torque of the gear sized for the joint (the smallest
+    # Harmonic Drive CSF size that covers its torque limit, fall_diagram.drives)
+    rated = np.array([HARMONIC_DRIVE_CSF[drive_size(e)][0] for e in robot.effort_limit])
+    over = peak / rated
+    m["peak_gear_torque_momentary_ratio"] = float(over.max())
+    m["peak_gear_torque_momentary_joint"] = robot.motors[int(np.argmax(over))]
     qdd = np.abs(np.diff(v, axis=0) / dt)
     t = logs["t"][:-1]
     if t_impact is None:

@@ -69,5 +69,7 @@ def test_drop_gear_torque_exceeds_the_motor_limit_at_impact():
         knee = m["peak_gear_torque_Nm"]["R_KNEE_P"]
         limit = r.fall.robot.effort_limit[r.fall.robot.motors.index("R_KNEE_P")]
         assert knee > 3.0 * limit
+    # and beyond the rated momentary peak of the gear sized for the knee (CSF-25, 284 N m)
+    assert stiff.metrics["peak_gear_torque_momentary_ratio"] > 2.0
     assert (stiff.metrics["peak_gear_torque_Nm"]["R_KNEE_P"]
             == pytest.approx(zero.metrics["peak_gear_torque_Nm"]["R_KNEE_P"], rel=0.05))

@@ -27,6 +27,7 @@ DAMAGE = (
     ("peak_contact_force_max_N", "peak contact force (N)"),
     ("max_torque_ratio", "max τ_cmd/τ_max"),
     ("peak_gear_torque_ratio", "peak gear τ/τ_max"),
+    ("peak_gear_torque_momentary_ratio", "peak gear τ / momentary peak"),
     ("peak_joint_accel_radps2", "peak joint q̈ at impact (rad/s²)"),
 )
 # The 45-degree sectors of a push direction, from the robot's front counter-clockwise.

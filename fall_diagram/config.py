@@ -548,6 +548,11 @@ class ControllerConfig:
     impact_triggered_tick: bool = True
     # Normal force (N) above which an impact body counts as touching.
     impact_force_threshold: float = 5.0
+    # In a detected fall, a sole that touches the floor before any hand or knee has landed
+    # is a support, not an impact: its leg keeps the pre-impact references and stiff gains
+    # (docs/method.md, "Which contacts are impacts"). The paper's impact points are the
+    # planned landing bodies; a foot re-touching while the robot tips over is not one.
+    soles_support_until_landing: bool = True
     # Default high gains (all methods before impact; non-selected joints after).
     stiff: GainTable = dc.field(default_factory=GainTable)
     oneshot: OneshotConfig = dc.field(default_factory=OneshotConfig)

@@ -433,7 +433,8 @@ def MakeFallDiagram(
     monitor = builder.AddNamedSystem(
         "impact_monitor",
         ImpactMonitor(robot, c.impact_force_threshold, dt, scene_graph.model_inspector(),
-                      contact_plant=plant),
+                      contact_plant=plant,
+                      soles_support_until_landing=c.soles_support_until_landing),
     )
     if sea is None:
         builder.Connect(state, pd.GetInputPort("state"))
@@ -454,6 +455,8 @@ def MakeFallDiagram(
     )
     builder.Connect(kin, detector.GetInputPort("kinematics"))
     builder.Connect(monitor.GetOutputPort("contact_forces"), detector.GetInputPort("contact_forces"))
+    if c.soles_support_until_landing:
+        builder.Connect(detector.GetOutputPort("fall_state"), monitor.GetInputPort("fall_state"))
 
     # the pre-impact stage (paper IV-C) gives the nominal references, or the initial posture
     landing = preimpact = None

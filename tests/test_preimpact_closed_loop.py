@@ -143,3 +143,28 @@ def test_table_fall_lands_the_hands_on_the_table_top():
     for p in hands:
         assert p[0] > x_near + 0.05  # over the top, not against the near face
         assert p[2] > top  # the pad's centre above the top: it rests on it
+
+
+def _diagonal_push(soles_support: bool):
+    """A 200 N push towards the front-left (45 degrees): the right foot lifts and re-touches
+    the floor 0.4 s before the hands land (fall suite, pushes family)."""
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "push_forward.yaml")
+    s.pushes[0].force = [141.42, 141.42, 0.0]
+    s.controller.soles_support_until_landing = soles_support
+    return run(s, "adaptive", duration=2.0, record=False).metrics
+
+
+def test_a_sole_retouch_in_a_detected_fall_is_a_support_not_an_impact():
+    """With the rule (the default) the hands make the first impact and the waist never hits
+    the floor; without it the re-touching sole starts its leg's compliance 0.6 s early, the
+    leg gives, and the pelvis or torso lands (the comparison shows the rule matters)."""
+    rule, old = _diagonal_push(True), _diagonal_push(False)
+    assert old["first_impact_body"] in ("r_sole", "l_sole")
+    assert old["impact_times_s"][old["first_impact_body"]] < 0.5
+    assert rule["first_impact_body"] in ("r_hand", "l_hand")
+    assert rule["impact_time_s"] > 0.9  # the hands' landing, not the re-touch
+    assert not rule["torso_contact"] and not rule["head_contact"]
+    assert old["torso_contact"]
+    assert rule["peak_imu_accel_z_filtered_mps2"] < old["peak_imu_accel_z_filtered_mps2"]

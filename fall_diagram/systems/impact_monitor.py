@@ -6,6 +6,7 @@ import numpy as np
 from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import LeafSystem
 
+from fall_diagram.layouts import FALL_STATE
 from fall_diagram.robot import Robot
 
 
@@ -36,11 +37,21 @@ class ImpactMonitor(LeafSystem):
     """
 
     def __init__(self, robot: Robot, force_threshold: float, period: float, inspector=None,
-                 min_free_time: float = 0.05, contact_plant=None):
+                 min_free_time: float = 0.05, contact_plant=None,
+                 soles_support_until_landing: bool = False):
         """`contact_plant`: the plant whose contact results come in, when it is not
-        robot.plant (series-elastic drives: the robot's bodies have the same indices)."""
+        robot.plant (series-elastic drives: the robot's bodies have the same indices).
+        `soles_support_until_landing`: declares a `fall_state` input (`layouts.FALL_STATE`);
+        once a fall is detected, a sole touching before any other impact body (a hand or a
+        knee) has landed is a support: no impact, and it counts as touching, not free."""
         super().__init__()
         self._robot = robot
+        self._soles = np.array([k for k, b in enumerate(robot.impact_bodies)
+                                if b.name.endswith("sole")], dtype=int)
+        self._landing = np.array([k for k in range(len(robot.impact_bodies))
+                                  if k not in self._soles], dtype=int)
+        self._fall_port = (self.DeclareVectorInputPort("fall_state", FALL_STATE.size)
+                           if soles_support_until_landing else None)
         self._contact_plant = robot.plant if contact_plant is None else contact_plant
         self._threshold = float(force_threshold)
         self._inspector = inspector
@@ -120,7 +131,19 @@ class ImpactMonitor(LeafSystem):
         free_since = context.get_discrete_state(self._free_since_index).get_value().copy()
         if first:
             free_since[:] = np.where(touching, -1.0, -self._min_free_time - 1.0)
+        support = np.zeros(len(times), dtype=bool)
+        if self._fall_port is not None:
+            fall = self._fall_port.Eval(context)
+            if (FALL_STATE.get(fall, "detected") > 0.5
+                    and not np.any(times[self._landing] >= 0)):
+                support[self._soles] = True
         for k in range(len(times)):
+            if support[k] and times[k] < 0:
+                if touching[k]:
+                    free_since[k] = -1.0  # a support contact: touching, not an impact
+                elif free_since[k] == -1.0:
+                    free_since[k] = t
+                continue
             if not touching[k]:
                 if free_since[k] == -1.0:
                     free_since[k] = t

@@ -36,6 +36,7 @@ from fall_diagram.drives import (
     SeriesElasticDrives,
     add_series_elastic_drives,
     highest_mode_frequency,
+    instance_indices,
 )
 from fall_diagram.landing import DEFAULT_FRAMES, Surface, box_surfaces
 from fall_diagram.reshaping import Reshaper
@@ -204,20 +205,17 @@ def _check_gear_modes(plant, instance, sea, x0, scenario) -> None:
 def _check_same_layout(plant, instance, control_plant, control_instance) -> None:
     """The simulation plant's robot state must read as the control plant's: every joint's
     coordinates at the same place of the robot's state vector."""
-    nq, nv = plant.num_positions(), plant.num_velocities()
-    q_of = list(plant.GetPositionsFromArray(instance, np.arange(nq, dtype=float)))
-    v_of = list(plant.GetVelocitiesFromArray(instance, np.arange(nv, dtype=float)))
+    q_of, v_of = instance_indices(plant, instance)
     for j in control_plant.GetJointIndices(control_instance):
         cj = control_plant.get_joint(j)
         sj = plant.GetJointByName(cj.name(), instance)
-        for k in range(cj.num_positions()):
-            if q_of.index(float(sj.position_start() + k)) != cj.position_start() + k:
-                raise RuntimeError(f"series-elastic drives: joint '{cj.name()}' has another "
-                                   "place in the simulation plant's robot state")
-        for k in range(cj.num_velocities()):
-            if v_of.index(float(sj.velocity_start() + k)) != cj.velocity_start() + k:
-                raise RuntimeError(f"series-elastic drives: joint '{cj.name()}' has another "
-                                   "place in the simulation plant's robot state")
+        same = (all(q_of[sj.position_start() + k] == cj.position_start() + k
+                    for k in range(cj.num_positions()))
+                and all(v_of[sj.velocity_start() + k] == cj.velocity_start() + k
+                        for k in range(cj.num_velocities())))
+        if not same:
+            raise RuntimeError(f"series-elastic drives: joint '{cj.name()}' has another "
+                               "place in the simulation plant's robot state")
 
 
 def _environment_properties(env, friction: float, hydroelastic: bool = False

@@ -51,6 +51,16 @@ HARMONIC_DRIVE_CSF = {
 }
 
 
+def instance_indices(plant, instance) -> tuple[dict[int, int], dict[int, int]]:
+    """Plant-level position and velocity index -> index in `instance`'s own state vectors.
+    A model instance's coordinates need not be contiguous in the plant (rotors attached to
+    the robot's links interleave with its joints)."""
+    nq, nv = plant.num_positions(), plant.num_velocities()
+    q = plant.GetPositionsFromArray(instance, np.arange(nq, dtype=float)).astype(int)
+    v = plant.GetVelocitiesFromArray(instance, np.arange(nv, dtype=float)).astype(int)
+    return ({int(g): i for i, g in enumerate(q)}, {int(g): i for i, g in enumerate(v)})
+
+
 def drive_size(effort_limit: float) -> int:
     """The smallest CSF size whose momentary peak torque covers a joint's torque limit."""
     for size, (peak, _) in sorted(HARMONIC_DRIVE_CSF.items()):
@@ -83,11 +93,9 @@ class SeriesElasticDrives:
 
     def resolve_indices(self, plant) -> None:
         """After Finalize: instance-level indices of the rotor joints."""
-        nq, nv = plant.num_positions(), plant.num_velocities()
-        q_of = list(plant.GetPositionsFromArray(self.instance, np.arange(nq, dtype=float)))
-        v_of = list(plant.GetVelocitiesFromArray(self.instance, np.arange(nv, dtype=float)))
-        self.rotor_q = np.array([q_of.index(float(j.position_start())) for j in self._joints])
-        self.rotor_v = np.array([v_of.index(float(j.velocity_start())) for j in self._joints])
+        q_of, v_of = instance_indices(plant, self.instance)
+        self.rotor_q = np.array([q_of[j.position_start()] for j in self._joints])
+        self.rotor_v = np.array([v_of[j.velocity_start()] for j in self._joints])
 
     @property
     def stiffness(self) -> np.ndarray:

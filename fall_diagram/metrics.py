@@ -230,6 +230,17 @@ def spring_torques(fall, logs: dict) -> np.ndarray:
     return d.stiffness[a] * (th - q) + d.damping[a] * (thd - qd)
 
 
+def gear_torque_log(fall, logs: dict, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(times, gear torque per sample and HRP-4 motor) of a run: the spring's with
+    series-elastic drives, tau_m - I_r qdd with rigid ones."""
+    if fall.drives is not None and "rotor_state" in logs:
+        return logs["t"], spring_torques(fall, logs)
+    robot = fall.robot
+    v = logs["state"][:, robot.plant.num_positions() + robot.v_index]
+    u = logs["actuation"][:, robot.actuator_index]
+    return logs["t"][:-1], gear_torques(u, v, dt, robot.reflected_inertia)
+
+
 def drive_metrics(fall, logs: dict, dt: float, t_impact: float | None) -> dict:
     """Damage figures of the drives: peak gear (transmission) torque per joint against
     the motor's torque limit, and the peak joint acceleration in the 50 ms after the first
@@ -237,18 +248,13 @@ def drive_metrics(fall, logs: dict, dt: float, t_impact: float | None) -> dict:
     robot = fall.robot
     x = logs["state"]
     v = x[:, robot.plant.num_positions() + robot.v_index]
-    u = logs["actuation"][:, robot.actuator_index]
     m: dict = {}
     if len(x) < 2:
         return dict(peak_gear_torque_Nm={}, peak_gear_torque_ratio=None,
                     peak_gear_torque_joint=None, peak_gear_torque_momentary_ratio=None,
                     peak_gear_torque_momentary_joint=None, peak_joint_accel_radps2=None,
                     peak_joint_accel_joint=None)
-    if fall.drives is not None and "rotor_state" in logs:
-        gear = np.abs(spring_torques(fall, logs))
-    else:
-        gear = np.abs(gear_torques(u, v, dt, robot.reflected_inertia))
-    peak = gear.max(axis=0)
+    peak = np.abs(gear_torque_log(fall, logs, dt)[1]).max(axis=0)
     ratio = peak / robot.effort_limit
     m["peak_gear_torque_Nm"] = {n: float(p) for n, p in zip(robot.motors, peak)}
     m["peak_gear_torque_ratio"] = float(ratio.max())

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from fall_diagram.metrics import FILTER_WINDOW_S, gear_torques, moving_average  # noqa: E402
+from fall_diagram.metrics import FILTER_WINDOW_S, gear_torque_log, moving_average  # noqa: E402
 
 RIGHT_LEG_PITCH = ("R_HIP_P", "R_KNEE_P", "R_ANKLE_P")
 COLORS = {"stiff": "tab:red", "oneshot": "tab:orange", "zero": "tab:gray", "adaptive": "tab:blue"}
@@ -139,20 +139,17 @@ def _first_impact(runs: dict) -> float | None:
 
 def plot_gear_torques(runs: dict, path: Path, joints=RIGHT_LEG_PITCH,
                       window_s: float = 0.15) -> None:
-    """Torque through the gears of the right-leg pitch joints, tau_m - I_r qdd (rigid
-    drive model), over the first `window_s` after the first impact, with the motor's
+    """Torque through the gears of the right-leg pitch joints (tau_m - I_r qdd with rigid
+    drives, the gear spring's with series-elastic ones), over the first `window_s` after the first impact, with the motor's
     torque limit: at touchdown the rotor's deceleration goes through the gear whatever the
     gains (docs/campaigns.md, "Damage metrics")."""
     def gear(r, i):
-        robot = r.fall.robot
-        v = r.logs["state"][:, r.fall.robot.plant.num_positions() + robot.v_index[i]][:, None]
-        u = r.logs["actuation"][:, robot.actuator_index[i]][:, None]
-        dt = float(np.median(np.diff(r.logs["t"])))
-        return r.logs["t"][:-1], gear_torques(u, v, dt, robot.reflected_inertia[i:i + 1])[:, 0]
+        t, tau = gear_torque_log(r.fall, r.logs, float(np.median(np.diff(r.logs["t"]))))
+        return t, tau[:, i]
 
     t0 = _first_impact(runs)
     _torque_panels(runs, path, joints, gear, "{joint} gear (N m)",
-                   "Gear torque tau_m - I_r qdd of the right-leg pitch joints, motor limit dashed",
+                   "Gear torque of the right-leg pitch joints, motor limit dashed",
                    xlim=None if t0 is None else (t0 - 0.01, t0 + window_s))
 
 

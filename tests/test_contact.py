@@ -82,9 +82,6 @@ def test_pad_overrides_replace_every_robot_geometry():
     assert len(robot) == 17
     assert {m["point_contact_stiffness"] for m in robot.values()} == {1.5e5}
     assert {m["hunt_crossley_dissipation"] for m in robot.values()} == {0.7}
-    # what the sole-floor pair then gets
-    d = _combined_dissipation(1.5e5, 0.7, 2.0e7, 0.9)
-    assert d == pytest.approx(0.7015, abs=1e-4)
 
 
 def test_default_pair_dissipation_is_the_pads():

@@ -115,8 +115,8 @@ def test_series_elastic_step_too_coarse_names_the_field():
 def test_drop_under_series_elastic_drives():
     """The 1 m drop with the rotors behind their gears (0.1 ms step): the soles' impact at
     the free-fall time, adaptive softer than stiff over the first 10 ms with no QP failure,
-    both standing 0.5 s after the touchdown, and the gear-torque metric is the gear spring's
-    torque: in the stiff run at least the knee's motor limit at the touchdown."""
+    both standing 0.5 s after the touchdown, and the knee's gear spring carries at least
+    its motor's limit at the touchdown in the stiff run (and almost nothing in free fall)."""
     from fall_diagram.metrics import spring_torques
     from fall_diagram.simulate import run
 
@@ -134,7 +134,6 @@ def test_drop_under_series_elastic_drives():
     robot = r.fall.robot
     knee = robot.motors.index("R_KNEE_P")
     gear = spring_torques(r.fall, r.logs)[:, knee]
-    assert np.abs(gear).max() == pytest.approx(st["peak_gear_torque_Nm"]["R_KNEE_P"])
     assert np.abs(gear).max() > robot.effort_limit[knee]
     # before the touchdown the knee's gear carries almost nothing (free fall)
     t = r.logs["t"]

@@ -30,6 +30,10 @@ VARIANTS = {
     "+ hold rows and engagement floor (the adaptive defaults' QP)": {
         "adaptive.qp.hold_torque_rows": True, "adaptive.qp.engagement_floor": 0.2,
     },
+    "+ hold rows, engagement floor and torque guard (the adaptive defaults)": {
+        "adaptive.qp.hold_torque_rows": True, "adaptive.qp.engagement_floor": 0.2,
+        "adaptive.torque_guard": 1.0,
+    },
     "paper's two-sided hard eq. (11)": {
         "adaptive.qp.contact_velocity_one_sided": False,
         "adaptive.qp.contact_velocity_slack_weight": None,

@@ -146,7 +146,8 @@ def _summary(m: dict) -> str:
     if "qp_failures" in m:
         if m.get("qp_ticks"):
             lines.append(
-                f"  QP: {m['qp_ticks']} ticks, {m['qp_failures']} failures, solve median "
+                f"  QP: {m['qp_ticks']} ticks ({m.get('qp_guard_ticks', 0)} by the torque guard), "
+                f"{m['qp_failures']} failures, solve median "
                 f"{_f(m['qp_solve_ms_median'])} ms, tick median {_f(m['qp_tick_ms_median'])} ms")
         else:
             lines.append("  QP: no ticks (no impact)")

@@ -484,6 +484,14 @@ class AdaptiveConfig:
     # period otherwise: the first milliseconds of an impact change e and edot faster than
     # a held gain can follow (beyond the paper); 0 = off.
     impact_window: float = 0.0
+    # Torque guard (beyond the paper): between control ticks the gains are held while e
+    # and edot move; at every plant step the held gains' PD torque on the selected joints
+    # is predicted one step ahead (the measured state and the acceleration over the last
+    # step), and where it exceeds torque_guard x the motor's limit the QP solves at this
+    # step (an event-triggered tick; needs controller.impact_triggered_tick). So the
+    # torque promise of eq. (12) holds at every plant step, not only at the ticks, at the
+    # cost of the extra ticks (metric qp_guard_ticks). None = off.
+    torque_guard: Optional[float] = 1.0
     # Motors that keep the stiff gains after an impact although their chain is selected
     # (beyond the paper). A sole's ankle joints carry the moment with which the floor
     # rights the body when a foot lands on an edge: compliant, they let the body keep

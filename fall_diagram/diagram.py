@@ -363,6 +363,14 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
         return BaselineGains(robot, kp, kd, kp_low, kd_low, o.scope, c.control_period, step)
     if method == "adaptive":
         a = c.adaptive
+        if a.torque_guard is not None and not a.torque_guard > 0:
+            raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive.torque_guard "
+                                f"must be > 0 or null, not {a.torque_guard}")
+        if a.torque_guard is not None and step is None:
+            raise ScenarioError(
+                f"scenario '{scenario.name}': controller.adaptive.torque_guard runs at plant "
+                "steps between ticks and needs controller.impact_triggered_tick: true (or "
+                "set torque_guard: null)")
         plant = robot.plant
         drive_inertia = np.array([
             plant.get_joint_actuator(JointActuatorIndex(int(i))).default_reflected_inertia()
@@ -373,7 +381,7 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
         return AdaptiveGains(robot, kp, kd, a.qp, c.control_period, step,
                              c.impact_force_threshold, a.k_max_stiff_ratio * kp, b_max,
                              a.com_task, a.torso_weight, a.torso_kp, a.impact_window,
-                             a.stiff_motors)
+                             a.stiff_motors, a.torque_guard)
     raise ScenarioError(f"unknown method '{method}'")
 
 

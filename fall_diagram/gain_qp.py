@@ -135,7 +135,7 @@ class _Program(QpProgram):
             [] if reduced else [("floating", nF), ("selected", nS)],
             [("ns", 0 if reduced else nNS), ("tau_S", nS), ("cv", ncv),
              ("qdd_box", nv if reduced and o._qdd_box else 0), ("overdamping", od),
-             ("tau_hold", (2 if cfg.hold_acceleration_gain is not None else 1) * nS
+             ("tau_hold", 2 * (2 if cfg.hold_acceleration_gain is not None else 1) * nS
               if cfg.hold_torque_rows else 0),
              ("engaged", nS if cfg.engagement_floor is not None else 0)],
             build_id)
@@ -363,8 +363,6 @@ class GainQp:
                                com if com is not None else np.zeros(0)))
         if not np.isfinite(refs).all():
             return self._fail("nan_input", t0)
-        if not points:
-            return self._fail("no_contact_points", t0)
         if not self.solver_available:
             return self._fail(f"solver_unavailable: {cfg.solver}", t0)
         try:
@@ -510,35 +508,47 @@ class GainQp:
             prog.ub[box] = prog.ub0[box] - m0
 
     def _hold_rows(self, prog, hold, eS, edS) -> None:
-        """K e_T + B edot_T in the torque box, e_T = e + edot T, edot_T = edot - qdd_prev T
-        (the held gains' torque at the end of the hold). With hold_acceleration_gain, two
-        rows per joint: the joint's acceleration over the hold qdd_prev +- a (a: the gain
-        times the measured acceleration), e_T -+ a T^2 / 2, edot_T -+ a T; the torque is
-        linear in that acceleration, so the two ends bound the interval. Off (free rows)
-        without `hold`. Returns (|e|, |edot|) at the hold's end, the largest over the rows
-        (per selected joint)."""
+        """K e_s + B edot_s in the torque box at two instants s of the hold: its end T and
+        its start, the first plant step the new gains act on (hold[3], when given and
+        shorter than T; the tick reads the state one step before its gains act), with
+        e_s = e + edot s - qdd_prev s^2 / 2, edot_s = edot - qdd_prev s (qdd_prev: the
+        previous tick's accelerations; at the end to first order, e + edot T, as before
+        the start rows existed).
+        With hold_acceleration_gain, two rows per joint and instant: the joint's
+        acceleration qdd_prev +- a (a: the gain times the measured acceleration); the
+        torque is linear in that acceleration, so the two ends bound the interval. Rows of
+        an instant not asked for are free (zero). Off (free rows) without `hold`. Returns
+        (|e|, |edot|), the largest over the rows (per selected joint)."""
         cfg = self.config
-        rows = prog.hold_rows
+        rows = prog.hold_rows  # (instants x acceleration vertices) row sets, end first
+        for r in rows:
+            prog.A[r, prog.k_cols] = 0.0
+            prog.A[r, prog.b_cols] = 0.0
         if hold is None:
-            for r in rows:
-                prog.A[r, prog.k_cols] = 0.0
-                prog.A[r, prog.b_cols] = 0.0
             return np.zeros(self.nS), np.zeros(self.nS)
         T, qdd_prev = hold[0], hold[1]
         qdd_S = np.asarray(qdd_prev, dtype=float).reshape(self.na)[self.act_S]
-        eT = eS + edS * T
-        edT = edS - qdd_S * T
-        if len(rows) == 1:
-            prog.A[rows[0], prog.k_cols] = eT * cfg.k_scale
-            prog.A[rows[0], prog.b_cols] = edT * cfg.b_scale
-            return np.abs(eT), np.abs(edT)
-        measured = hold[2] if len(hold) > 2 and hold[2] is not None else np.zeros(self.na)
-        a = cfg.hold_acceleration_gain * np.abs(
-            np.asarray(measured, dtype=float).reshape(self.na)[self.act_S])
-        for r, sign in zip(rows, (1.0, -1.0)):
-            prog.A[r, prog.k_cols] = (eT - sign * 0.5 * a * T * T) * cfg.k_scale
-            prog.A[r, prog.b_cols] = (edT - sign * a * T) * cfg.b_scale
-        return np.abs(eT) + 0.5 * a * T * T, np.abs(edT) + a * T
+        measured = hold[2] if len(hold) > 2 and hold[2] is not None else None
+        first = hold[3] if len(hold) > 3 and hold[3] is not None else None
+        a = np.zeros(self.nS)
+        if cfg.hold_acceleration_gain is not None and measured is not None:
+            a = cfg.hold_acceleration_gain * np.abs(
+                np.asarray(measured, dtype=float).reshape(self.na)[self.act_S])
+        signs = (1.0, -1.0) if cfg.hold_acceleration_gain is not None else (0.0,)
+        instants = [(T, False)]
+        if first is not None and 0.0 < first < T - 1e-12:
+            instants.append((float(first), True))
+        e_max, ed_max = np.zeros(self.nS), np.zeros(self.nS)
+        for k, (s_, quadratic) in enumerate(instants):
+            eT = eS + edS * s_ - (0.5 * qdd_S * s_ * s_ if quadratic else 0.0)
+            edT = edS - qdd_S * s_
+            for r, sign in zip(rows[k * len(signs):(k + 1) * len(signs)], signs):
+                er, edr = eT - sign * 0.5 * a * s_ * s_, edT - sign * a * s_
+                prog.A[r, prog.k_cols] = er * cfg.k_scale
+                prog.A[r, prog.b_cols] = edr * cfg.b_scale
+                e_max = np.maximum(e_max, np.abs(er))
+                ed_max = np.maximum(ed_max, np.abs(edr))
+        return e_max, ed_max
 
     def _gain_rate_cost(self, prog) -> None:
         """w_r (||(K - K_prev) / K_n||^2 + ||(B - B_prev) / B_n||^2), the previous

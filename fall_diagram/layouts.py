@@ -111,7 +111,7 @@ PREIMPACT_STATUS = VectorLayout("preimpact_status", [
 # AdaptiveGains' qp_status.
 QP_STATUS = VectorLayout("qp_status", [
     ("active", 1, 0.0),  # 1 once a chain is compliant (the QP runs), else 0
-    ("success", 1, -1.0),  # last tick: 1 solved, 0 failed (gains held), -1 not run (held)
+    ("success", 1, -1.0),  # last tick: 1 solved, 0 failed (gains held), -1 none yet
     ("failures", 1, 0.0),  # failures counted since the start
     ("ticks", 1, 0.0),  # QP ticks run since the start
     ("solve_ms", 1, 0.0),  # last tick: solver time
@@ -122,6 +122,7 @@ QP_STATUS = VectorLayout("qp_status", [
     ("iterations", 1, -1.0),  # solver iterations (-1 when not reported)
     ("program_built", 1, 0.0),  # 1 when this tick built a new MathematicalProgram
     ("dynamics_ms", 1, 0.0),  # last tick: dynamics terms (H, C, Jacobians) only
+    ("guard_ticks", 1, 0.0),  # ticks the torque guard started, since the start
 ])
 
 # The landing plan as a vector (LandingPointSearch's landing_vector), per hand.

@@ -27,7 +27,9 @@ drop_1m_paper_qp:
     control_period: 0.005
     adaptive:
       stance: {enabled: false}   # the paper leaves what follows the absorption open
-      # the paper's eqs. (10)-(15): no hold rows, no engagement floor (docs/method.md)
+      # the paper's eqs. (10)-(15) at the control ticks only: no hold rows, no engagement
+      # floor, no torque-guard ticks between them (docs/method.md)
+      torque_guard: null
       qp: {hold_torque_rows: false, engagement_floor: null}
   fall_detection:
     enabled: false            # section VI's drop tests the post-impact stage alone

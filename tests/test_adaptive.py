@@ -186,7 +186,8 @@ def test_the_adaptive_robot_stands_after_the_1m_drop():
     assert not m["torso_contact"] and not m["head_contact"]
 
 
-PAPER_ROWS = "  controller: {adaptive: {qp: {hold_torque_rows: false, engagement_floor: null}}}\n"
+PAPER_ROWS = ("  controller: {adaptive: {torque_guard: null, qp: {hold_torque_rows: false, "
+              "engagement_floor: null}}}\n")
 
 
 def test_torque_promise_holds_between_ticks_in_tilted_moving_drops():
@@ -214,3 +215,28 @@ def test_torque_promise_holds_between_ticks_in_tilted_moving_drops():
         assert paper["gain_zero_fraction"] > 0.05, (height, paper["gain_zero_fraction"])
         paper_exceeds += paper["max_selected_torque_ratio"] > 1.05
     assert paper_exceeds >= 1, "the paper's rows keep the promise too: the test shows nothing"
+
+
+def test_torque_guard_keeps_the_promise_when_the_hands_bounce():
+    """The forward push: the hands land, bounce off and land again, and the arm joints'
+    e and edot change within a 5 ms hold faster than the hold rows predict. With the
+    torque guard (default) the QP re-solves at the plant steps where the held gains
+    would exceed a limit (also while the bounced-off chains have no contact: the QP
+    without contacts), and no selected joint's commanded torque exceeds 1.05 x its
+    limit at any plant step after its first tick; without it, the same fall exceeds it."""
+    from conftest import SCENARIOS
+    from fall_diagram.scenario import load_scenario
+    from fall_diagram.simulate import run
+
+    def metrics(guard):
+        s = load_scenario(SCENARIOS / "push_forward.yaml")
+        s.controller.adaptive.torque_guard = guard
+        return run(s, "adaptive", record=False).metrics
+
+    guarded, unguarded = metrics(1.0), metrics(None)
+    assert guarded["first_impact_body"].endswith("hand")
+    assert guarded["qp_failures"] == 0
+    assert guarded["qp_guard_ticks"] > 0
+    assert guarded["max_selected_torque_ratio"] <= 1.05, guarded["max_selected_torque_ratio"]
+    assert unguarded["qp_guard_ticks"] == 0
+    assert unguarded["max_selected_torque_ratio"] > 1.05, unguarded["max_selected_torque_ratio"]

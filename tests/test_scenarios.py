@@ -100,6 +100,19 @@ def test_joint_outside_limits_is_reported(tmp_path):
         MakeFallDiagram(load_scenario(path))
 
 
+@pytest.mark.parametrize("controller, expected", [
+    ("{impact_triggered_tick: false, adaptive: {torque_guard: 1.0}}",
+     "needs controller.impact_triggered_tick"),
+    ("{adaptive: {torque_guard: -1.0}}", "torque_guard must be > 0"),
+])
+def test_torque_guard_settings_are_checked(tmp_path, controller, expected):
+    from fall_diagram.diagram import MakeFallDiagram
+
+    path = write(tmp_path, f"s:\n  controller: {controller}\n")
+    with pytest.raises(ScenarioError, match=expected):
+        MakeFallDiagram(load_scenario(path), method="adaptive")
+
+
 def test_several_scenarios_need_a_name(tmp_path):
     path = write(tmp_path, "a: {duration: 1.0}\nb: {duration: 2.0}\n")
     with pytest.raises(ScenarioError, match="--scenario"):

@@ -38,7 +38,8 @@ class AdaptiveGains(GainController):
     the impact (``CommandSelector``) and their K, B are the QP's decision variables every
     control tick (paper eqs. 10-15). Joints outside S keep the stiff gains. The QP's
     contacts are the predefined points (sole corners, knee and hand pads) of the impacted
-    bodies that are touching now (normal force above ``contact_threshold``); its posture
+    bodies that are touching now (normal force above ``contact_threshold``; none when the
+    impacted chains have bounced off: the same QP without contacts); its posture
     task holds every joint at its reference (frozen on S, the nominal one elsewhere). A
     failed tick (infeasible, numerical trouble, a non-finite state) keeps the last
     successful gains of each selected motor, or the stiff gains for a motor that has none
@@ -48,14 +49,24 @@ class AdaptiveGains(GainController):
         k_max, b_max: per-motor upper bounds of K and B.
         com_task: the QP's CoM task over the touching bodies (paper eq. 14).
         stiff_motors: motor names kept out of S (stiff gains) whatever touches.
+        torque_guard: between ticks, at every plant step (needs impact_tick_step), the
+            held gains' PD torque on S is predicted one step ahead from the measured
+            state and the acceleration over the last step; where it exceeds
+            torque_guard x the motor's limit (or already does now), the QP solves at
+            this step instead of at the next control tick (an event-triggered tick,
+            counted in ``qp_status`` as ``guard_ticks``). None: off.
     """
 
     def __init__(self, robot: Robot, kp_stiff, kd_stiff, qp_config: GainQpConfig,
                  period: float, impact_tick_step: float | None, contact_threshold: float,
                  k_max: np.ndarray, b_max: np.ndarray, com_task: bool,
                  torso_weight: float = 0.0, torso_kp: float = 50.0,
-                 impact_window: float = 0.0, stiff_motors=()):
+                 impact_window: float = 0.0, stiff_motors=(),
+                 torque_guard: float | None = None):
         super().__init__(robot, kp_stiff, kd_stiff, period, impact_tick_step, impact_window)
+        self._guard = None if torque_guard is None or not impact_tick_step else float(
+            torque_guard)
+        self._h = float(impact_tick_step) if impact_tick_step else 0.0
         self._stiff_motors = frozenset(robot.motor(m) for m in stiff_motors)
         self._qp_config = qp_config
         self._threshold = float(contact_threshold)
@@ -84,6 +95,10 @@ class AdaptiveGains(GainController):
         # the last tick's time and joint velocities (actuator order; time < 0: none yet),
         # for the accelerations measured over a hold (GainQpConfig.hold_acceleration_gain)
         self._v_prev_index = self.DeclareDiscreteState(np.concatenate([[-1.0], np.zeros(nu)]))
+        # the torque guard's previous step: time and motor velocities (time < 0: none yet),
+        # and the selected motors of the last tick (1.0 where selected)
+        self._v_step_index = self.DeclareDiscreteState(np.concatenate([[-1.0], np.zeros(nu)]))
+        self._selected_index = self.DeclareDiscreteState(np.zeros(nu))
         self.DeclareStateOutputPort("qp_status", self._status_index)
         self._qps: dict[tuple[int, ...], GainQp] = {}  # one QP per selected set S
         self.contact_points = [robot.contact_points(k) for k in range(len(robot.impact_bodies))]
@@ -129,6 +144,45 @@ class AdaptiveGains(GainController):
             np.concatenate([[t], v]))
         return a
 
+    def _motor_state(self, kinematics) -> tuple[np.ndarray, np.ndarray]:
+        x = kinematics.x
+        nq = self.robot.plant.num_positions()
+        return x[self.robot.q_index], x[nq + self.robot.v_index]
+
+    def wants_tick(self, context, discrete_state, impact_times) -> bool:
+        """The torque guard (see the class docstring)."""
+        if self._guard is None:
+            return False
+        kinematics = self.kinematics(context)
+        if not kinematics.finite:
+            return False
+        q, v = self._motor_state(kinematics)
+        t = context.get_time()
+        prev = context.get_discrete_state(self._v_step_index).get_value()
+        discrete_state.get_mutable_vector(self._v_step_index).SetFromVector(
+            np.concatenate([[t], v]))
+        sel = context.get_discrete_state(self._selected_index).get_value() > 0.5
+        if not np.any(sel) or prev[0] < 0 or not t > prev[0]:
+            return False
+        state = context.get_discrete_state()
+        kp = state.get_value(self._kp_index)[sel]
+        kd = state.get_value(self._kd_index)[sel]
+        q_ref = self._frozen_port.Eval(context)[sel]
+        if not np.all(np.isfinite(q_ref)):
+            return False
+        # Drake's discrete step: v+ = v + h a, q+ = q + h v+ (a: as over the last step)
+        v_next = v[sel] + (v[sel] - prev[1:][sel]) * (self._h / (t - prev[0]))
+        e_next = q_ref - q[sel] - self._h * v_next
+        limit = self._guard * self.robot.effort_limit[sel]
+        now = np.abs(kp * (q_ref - q[sel]) - kd * v[sel])
+        ahead = np.abs(kp * e_next - kd * v_next)
+        if not np.any(np.maximum(now, ahead) > limit):
+            return False
+        status = discrete_state.get_vector(self._status_index).get_value()
+        discrete_state.get_mutable_vector(self._status_index).SetFromVector(QP_STATUS.pack(
+            status.copy(), guard_ticks=QP_STATUS.get(status, "guard_ticks") + 1))
+        return True
+
     def gains(self, context, discrete_state, impact_times):
         robot = self.robot
         kp, kd = self.kp_stiff.copy(), self.kd_stiff.copy()
@@ -136,10 +190,18 @@ class AdaptiveGains(GainController):
         if self._qp_config.hold_acceleration_gain is not None:
             measured = self._measured_accelerations(context, discrete_state,
                                                     self.kinematics(context))
+        guarded = discrete_state.get_mutable_vector(self._selected_index)
+        guarded.SetFromVector(np.zeros(robot.nu))
+        if self._guard is not None:
+            kin = self.kinematics(context)
+            if kin.finite:
+                discrete_state.get_mutable_vector(self._v_step_index).SetFromVector(
+                    np.concatenate([[context.get_time()], self._motor_state(kin)[1]]))
         touched = np.flatnonzero(impact_times >= 0)
         if len(touched) == 0:
             return kp, kd
-        status = context.get_discrete_state(self._status_index).get_value().copy()
+        # (from the update buffer: the torque guard may have counted this tick)
+        status = discrete_state.get_vector(self._status_index).get_value().copy()
         last_kp = context.get_discrete_state(self._last_kp_index).get_value().copy()
         last_kd = context.get_discrete_state(self._last_kd_index).get_value().copy()
         kinematics = self.kinematics(context)
@@ -155,30 +217,33 @@ class AdaptiveGains(GainController):
         if np.all(self._stance_port.Eval(context)[sel] > 0.5):
             return kp, kd  # the stance controller drives them (CommandSelector)
         in_contact = [k for k in touched if forces[k] > self._threshold]
+        mask = np.zeros(robot.nu)
+        mask[sel] = 1.0
+        guarded.SetFromVector(mask)
         points = [p for k in in_contact for p in self.contact_points[k]]
         solution = None
-        if points and kinematics.finite:
+        if kinematics.finite:  # no contact (a chain bounced off): the free-flight QP
             prev = (last_kp[sel], last_kd[sel]) if np.isfinite(last_kp[sel]).all() else None
             qdd_prev = context.get_discrete_state(self._qdd_index).get_value()
             solution = self.qp_for(selected).solve(
                 kinematics.context, points, robot.to_actuators(q_ref),
                 robot.to_actuators(v_ref), robot.to_actuators(q_ref),
                 self._com_target(kinematics, in_contact), gains_prev=prev, tasks=self._tasks,
-                hold=(self.hold_after(context.get_time(), impact_times), qdd_prev, measured))
+                hold=(self.hold_after(context.get_time(), impact_times), qdd_prev, measured,
+                      self._h or None))
         ok = solution is not None and solution.success
-        airborne = not points  # bounced off: no contact for the QP; hold, not a failure
         if ok:  # K, B >= 0 hold to the solver's tolerance: clip its -1e-10s
             last_kp[sel] = np.maximum(solution.K_S, 0.0)
             last_kd[sel] = np.maximum(solution.B_S, 0.0)
             discrete_state.get_mutable_vector(self._qdd_index).SetFromVector(
                 solution.qdd[self._act_v])
-        elif not airborne:
+        else:
             status = QP_STATUS.pack(status, failures=QP_STATUS.get(status, "failures") + 1)
         # selected motors: this tick's gains, else the last feasible ones, else stiff
         have = sel[np.isfinite(last_kp[sel])]
         kp[have], kd[have] = last_kp[have], last_kd[have]
         status = QP_STATUS.pack(
-            status, active=1.0, success=1.0 if ok else (-1.0 if airborne else 0.0),
+            status, active=1.0, success=1.0 if ok else 0.0,
             ticks=QP_STATUS.get(status, "ticks") + 1, num_selected=len(selected),
             num_contacts=len(points))
         if solution is not None:
@@ -219,6 +284,7 @@ def qp_status_metrics(logs: dict[str, np.ndarray]) -> dict:
     m = {
         "qp_ticks": int(ticks[-1]) if len(ticks) else 0,
         "qp_failures": int(QP_STATUS.get(s[-1], "failures")) if len(s) else 0,
+        "qp_guard_ticks": int(QP_STATUS.get(s[-1], "guard_ticks")) if len(s) else 0,
     }
 
     def stats(name: str, data: np.ndarray) -> None:

@@ -1,5 +1,6 @@
-"""The controllers' tick schedule: every control period, and at the first plant step after a
-new impact (an impact-detection interrupt)."""
+"""The controllers' tick schedule: every control period, at the first plant step after a
+new impact (an impact-detection interrupt), and at any plant step a subclass asks for one
+(``wants_tick``: the adaptive gains' torque guard)."""
 
 from __future__ import annotations
 
@@ -30,6 +31,11 @@ class TickedController(LeafSystem):
     def tick(self, context, discrete_state, impact_times: np.ndarray) -> None:
         raise NotImplementedError
 
+    def wants_tick(self, context, discrete_state, impact_times: np.ndarray) -> bool:
+        """Called at every step the schedule does not tick (with ``impact_tick_step``):
+        True runs a tick now (an event-triggered tick). Default: never."""
+        return False
+
     def in_window(self, t: float, impact_times: np.ndarray) -> bool:
         """Whether t is within impact_window of the latest impact."""
         touched = impact_times[impact_times >= 0]
@@ -51,7 +57,8 @@ class TickedController(LeafSystem):
         t = context.get_time()
         step_number = int(round(t / self._step))
         if (step_number % self._ticks_per_period != 0 and n_touched == n_seen
-                and not self.in_window(t, impact_times)):
+                and not self.in_window(t, impact_times)
+                and not self.wants_tick(context, discrete_state, impact_times)):
             return  # not a control tick: hold
         discrete_state.get_mutable_vector(self._seen_index).SetFromVector([n_touched])
         self.tick(context, discrete_state, impact_times)

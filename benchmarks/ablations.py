@@ -32,7 +32,7 @@ VARIANTS = {
     },
     "+ hold rows, engagement floor and torque guard (the adaptive defaults)": {
         "adaptive.qp.hold_torque_rows": True, "adaptive.qp.engagement_floor": 0.2,
-        "adaptive.torque_guard": 1.0,
+        "adaptive.torque_guard": 1.02,
     },
     "paper's two-sided hard eq. (11)": {
         "adaptive.qp.contact_velocity_one_sided": False,

@@ -490,8 +490,11 @@ class AdaptiveConfig:
     # step), and where it exceeds torque_guard x the motor's limit the QP solves at this
     # step (an event-triggered tick; needs controller.impact_triggered_tick). So the
     # torque promise of eq. (12) holds at every plant step, not only at the ticks, at the
-    # cost of the extra ticks (metric qp_guard_ticks). None = off.
-    torque_guard: Optional[float] = 1.0
+    # cost of the extra ticks (metric qp_guard_ticks). 1.02, not 1.0: the QP puts a torque
+    # that its tasks want beyond the limit at the limit, and a guard at 1.0 then fires at
+    # every step while it stays there (2138 guard ticks in one wall fall of the suite, 0
+    # with 1.02; docs/method.md). None = off.
+    torque_guard: Optional[float] = 1.02
     # Motors that keep the stiff gains after an impact although their chain is selected
     # (beyond the paper). A sole's ankle joints carry the moment with which the floor
     # rights the body when a foot lands on an edge: compliant, they let the body keep

@@ -228,12 +228,13 @@ def test_torque_guard_keeps_the_promise_when_the_hands_bounce():
     from fall_diagram.scenario import load_scenario
     from fall_diagram.simulate import run
 
-    def metrics(guard):
+    def metrics(guard_off):
         s = load_scenario(SCENARIOS / "push_forward.yaml")
-        s.controller.adaptive.torque_guard = guard
+        if guard_off:
+            s.controller.adaptive.torque_guard = None
         return run(s, "adaptive", record=False).metrics
 
-    guarded, unguarded = metrics(1.0), metrics(None)
+    guarded, unguarded = metrics(False), metrics(True)
     assert guarded["first_impact_body"].endswith("hand")
     assert guarded["qp_failures"] == 0
     assert guarded["qp_guard_ticks"] > 0

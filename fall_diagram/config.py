@@ -504,6 +504,14 @@ class AdaptiveConfig:
     # paper): weight 0 = off.
     torso_weight: float = 10.0
     torso_kp: float = 50.0
+    # A joint-limit damper task in the QP (tasks.JointLimitDamperTask; beyond the paper,
+    # which rules out hard joint-limit constraints after an impact): a joint heading for a
+    # position limit closer than limit_interaction_distance (rad) is asked to decelerate
+    # so as to stop limit_safety_distance before it, with a weight growing from 0 to
+    # limit_damper_weight; 0 = off.
+    limit_damper_weight: float = 1000.0
+    limit_interaction_distance: float = 0.35
+    limit_safety_distance: float = 0.05
     # The adaptive-gains QP (paper eqs. 10-15, docs/gain_qp.md); it runs at
     # controller.control_period. Beyond the paper, on by default (docs/method.md, "The
     # torque over the hold, and no servo-off joint"; ablation: benchmarks/campaigns/

@@ -366,6 +366,13 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
         if a.torque_guard is not None and not a.torque_guard > 0:
             raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive.torque_guard "
                                 f"must be > 0 or null, not {a.torque_guard}")
+        if a.limit_damper_weight < 0 or (a.limit_damper_weight > 0 and not (
+                0.0 <= a.limit_safety_distance < a.limit_interaction_distance)):
+            raise ScenarioError(
+                f"scenario '{scenario.name}': controller.adaptive.limit_damper_weight must be "
+                ">= 0, and 0 <= limit_safety_distance < limit_interaction_distance (got "
+                f"{a.limit_damper_weight}, {a.limit_safety_distance}, "
+                f"{a.limit_interaction_distance})")
         if a.torque_guard is not None and step is None:
             raise ScenarioError(
                 f"scenario '{scenario.name}': controller.adaptive.torque_guard runs at plant "
@@ -381,7 +388,9 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
         return AdaptiveGains(robot, kp, kd, a.qp, c.control_period, step,
                              c.impact_force_threshold, a.k_max_stiff_ratio * kp, b_max,
                              a.com_task, a.torso_weight, a.torso_kp, a.impact_window,
-                             a.stiff_motors, a.torque_guard)
+                             a.stiff_motors, a.torque_guard,
+                             limit_damper=(a.limit_damper_weight, a.limit_interaction_distance,
+                                           a.limit_safety_distance))
     raise ScenarioError(f"unknown method '{method}'")
 
 

@@ -574,6 +574,81 @@ class PostureTask(Task):
                         g_dot=v[self.iv])
 
 
+class JointLimitDamperTask(Task):
+    """Joints heading for a position limit decelerate so as to stop before it (beyond the
+    paper, whose section V note rules out hard joint-limit constraints after an impact).
+
+    One row per actuated single-dof joint: g = q_j, J = selection (the set-point law is
+    replaced by the stopping deceleration below). For a joint moving towards a
+    limit at distance d < interaction_distance, the row asks for the constant deceleration
+    that stops it at safety_distance from the limit, qdd* = -v |v| / (2 max(d - d_s,
+    min_distance)), with the row weight weight * clip((d_i - d) / (d_i - d_s), 0, 1)^2: 0
+    at the interaction distance, the full weight inside the safety distance. Joints
+    moving away from their limits, or far from them, weigh 0. A soft task, so it never
+    makes the QP infeasible; the QP trades it against the others (with the PD gains as
+    the only actuation of a selected joint, K e + B edot >= 0 can only resist a joint
+    moving away from its frozen reference, which is the case that reaches a stop)."""
+
+    default_name = "joint_limit_damper"
+
+    def __init__(self, interaction_distance: float = 0.2, safety_distance: float = 0.05,
+                 min_distance: float = 0.005, **kw):
+        super().__init__(**kw)
+        self.interaction_distance = float(interaction_distance)
+        self.safety_distance = float(safety_distance)
+        self.min_distance = float(min_distance)
+        if not (0.0 <= self.safety_distance < self.interaction_distance):
+            raise ValueError(f"task {self.name}: need 0 <= safety_distance < "
+                             "interaction_distance")
+        if not self.min_distance > 0:
+            raise ValueError(f"task {self.name}: min_distance must be > 0")
+        self._plant = None
+        self._desired = None
+        self._w = None
+
+    @property
+    def dim(self) -> int:
+        return 0 if self._plant is None else len(self.iq)
+
+    def _resolve(self, plant) -> None:
+        if self._plant is plant:
+            return
+        joints = [plant.get_joint_actuator(JointActuatorIndex(i)).joint()
+                  for i in range(plant.num_actuators())]
+        joints = [j for j in joints if j.num_positions() == 1 and j.num_velocities() == 1]
+        self.iq = np.array([j.position_start() for j in joints], dtype=int)
+        self.iv = np.array([j.velocity_start() for j in joints], dtype=int)
+        self.lower = plant.GetPositionLowerLimits()[self.iq]
+        self.upper = plant.GetPositionUpperLimits()[self.iq]
+        self._J = np.zeros((len(joints), plant.num_velocities()))
+        self._J[np.arange(len(joints)), self.iv] = 1.0
+        self._zero = np.zeros(len(joints))
+        self._plant = plant
+
+    def evaluate(self, plant, context) -> TaskTerm:
+        self._resolve(plant)
+        q = plant.GetPositions(context)[self.iq]
+        v = plant.GetVelocities(context)[self.iv]
+        d = np.where(v > 0, self.upper - q, q - self.lower)  # to the limit it heads for
+        d_i, d_s = self.interaction_distance, self.safety_distance
+        with np.errstate(invalid="ignore"):
+            closeness = np.clip((d_i - d) / (d_i - d_s), 0.0, 1.0)
+        closeness[~np.isfinite(d)] = 0.0
+        closeness[v == 0] = 0.0
+        self._w = closeness * closeness
+        self._desired = -v * np.abs(v) / (2.0 * np.maximum(d - d_s, self.min_distance))
+        self._desired[self._w == 0] = 0.0
+        return TaskTerm(g=q.copy(), J=self._J, Jdot_v=self._zero, g_dot=v)
+
+    def desired_acceleration(self, term: TaskTerm) -> np.ndarray:
+        return self._desired
+
+    def row_weight_vector(self, dim: Optional[int] = None) -> np.ndarray:
+        if self._w is None:
+            raise RuntimeError(f"task {self.name}: evaluate() before row_weight_vector()")
+        return self.weight * self._w
+
+
 class ComTask(Task):
     """Centre of mass position: g = (c - c*)[axes], J = J_com[axes] (world).
 

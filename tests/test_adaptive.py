@@ -241,3 +241,30 @@ def test_torque_guard_keeps_the_promise_when_the_hands_bounce():
     assert guarded["max_selected_torque_ratio"] <= 1.05, guarded["max_selected_torque_ratio"]
     assert unguarded["qp_guard_ticks"] == 0
     assert unguarded["max_selected_torque_ratio"] > 1.05, unguarded["max_selected_torque_ratio"]
+
+
+def test_joint_limit_damper_keeps_a_swinging_hip_off_its_stop():
+    """A drop of the fall suite (1.32 m, rolled 0.12 rad, 0.16 m/s): the touchdown swings
+    L_HIP_R at about 6 rad/s towards its limit under the compliant gains. Without the
+    gain QP's joint-limit damper it arrives at its stop (faster than 0.2 rad/s) in the
+    first 0.1 s; with it (default) no leg or torso joint does, the robot stands upright
+    2 s after the touchdown, and the
+    10 ms IMU peak stays within 3 % of the run without the damper."""
+    from fall_diagram.simulate import run
+
+    def metrics(weight):
+        s = drop_scenario(2.5)
+        s.initial.drop_height = 1.32131
+        s.initial.base_rpy = [-0.11920409209311343, 0.05029834107279259, -0.003002069680155872]
+        s.initial.base_velocity = [0.15806960022820768, 0.006196286363185946, 0.0]
+        if weight is not None:
+            s.controller.adaptive.limit_damper_weight = weight
+        return run(s, "adaptive", record=False).metrics
+
+    damped, free = metrics(None), metrics(0.0)
+    assert free["stop_arrivals_legs_torso"] >= 1
+    assert "L_HIP_R" in [j for j, n in free["stop_arrivals_per_joint"].items() if n]
+    assert damped["stop_arrivals_legs_torso"] == 0, damped["stop_arrivals_per_joint"]
+    assert not damped["toppled"] and damped["final_torso_tilt_rad"] < 0.1
+    p = "peak_imu_accel_z_filtered_mps2"
+    assert abs(damped[p] / free[p] - 1.0) < 0.03, (damped[p], free[p])

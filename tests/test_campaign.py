@@ -259,3 +259,27 @@ def test_unwritable_output_folder_is_a_clear_error(tmp_path):
     proc = cli("sweep", SMOKE, "--out", blocker / "sub", check=False)
     assert proc.returncode == 2 and "not writable" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_sweep_set_and_methods_change_every_family():
+    """`sweep --set KEY=VALUE --methods adaptive`: the whole suite as an ablation of one
+    option: every family's falls carry the value (null included), only the methods asked
+    for run, the change is recorded for the manifest, and a mistyped field is an error
+    naming it."""
+    from fall_diagram.cli import _set_values
+    from fall_diagram.scenario import load_scenario
+
+    suite = REPO / "scenarios" / "campaigns" / "fall_suite.yaml"
+    plain = load_campaign(suite)
+    changed = load_campaign(suite, set_values=_set_values(
+        ["controller.adaptive.torque_guard=null", "controller.adaptive.limit_damper_weight=0"]),
+        methods=["adaptive"])
+    assert {r.method for r in changed.runs} == {"adaptive"}
+    assert len(changed.runs) == plain.falls == changed.falls
+    assert {r.family for r in changed.runs} == {r.family for r in plain.runs}
+    for r in changed.runs:
+        a = load_scenario(data=r.scenario_yaml).controller.adaptive
+        assert a.torque_guard is None and a.limit_damper_weight == 0.0
+    assert changed.overrides["set"]["controller.adaptive.torque_guard"] is None
+    with pytest.raises(CampaignError, match="limit_dampr_weight"):
+        load_campaign(suite, set_values={"controller.adaptive.limit_dampr_weight": 0.0})

@@ -104,8 +104,9 @@ def test_joint_outside_limits_is_reported(tmp_path):
     ("{impact_triggered_tick: false, adaptive: {torque_guard: 1.0}}",
      "needs controller.impact_triggered_tick"),
     ("{adaptive: {torque_guard: -1.0}}", "torque_guard must be > 0"),
+    ("{adaptive: {limit_safety_distance: 0.5}}", "limit_safety_distance < limit_interaction"),
 ])
-def test_torque_guard_settings_are_checked(tmp_path, controller, expected):
+def test_adaptive_settings_are_checked(tmp_path, controller, expected):
     from fall_diagram.diagram import MakeFallDiagram
 
     path = write(tmp_path, f"s:\n  controller: {controller}\n")

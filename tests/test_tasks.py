@@ -12,6 +12,7 @@ from fall_diagram.robot import make_parser
 from fall_diagram.tasks import (
     ComRelativePositionTask,
     ComTask,
+    JointLimitDamperTask,
     PostureTask,
     RelativeDistanceTask,
     Plane,
@@ -284,3 +285,44 @@ def test_vector_orientation_task_moves_toward_target(hrp4):
         q[:4] /= np.linalg.norm(q[:4])
         hrp4.SetPositions(ctx, q)
     assert np.linalg.norm(task.evaluate(hrp4, ctx).g) < 0.01 * e0
+
+
+def test_joint_limit_damper_stops_joints_before_their_limits(hrp4):
+    """A joint heading for a limit inside the interaction distance is asked for the
+    deceleration that, held, stops it at the safety distance (simulated here in 1 ms
+    steps); its row weighs more the closer it is; a joint moving away, or far from its
+    limits, weighs 0. The Jacobian matches finite differences."""
+    task = JointLimitDamperTask(interaction_distance=0.3, safety_distance=0.05, weight=10.0)
+    check_task_fd(hrp4, task)
+    ctx = hrp4.CreateDefaultContext()
+    knee = hrp4.GetJointByName("R_KNEE_P")
+    hip = hrp4.GetJointByName("R_HIP_P")
+    upper = knee.position_upper_limits()[0]
+    weights = []
+    for d in (0.25, 0.15):
+        q = hrp4.GetPositions(ctx).copy()
+        v = np.zeros(hrp4.num_velocities())
+        q[knee.position_start()] = upper - d
+        v[knee.velocity_start()] = 3.0  # towards the upper limit
+        v[hip.velocity_start()] = 3.0  # the hip far from its limits
+        hrp4.SetPositions(ctx, q)
+        hrp4.SetVelocities(ctx, v)
+        term = task.evaluate(hrp4, ctx)
+        w = task.row_weight_vector(term.dim)
+        a = task.desired_acceleration(term)
+        row = int(np.flatnonzero(term.J[:, knee.velocity_start()])[0])
+        hip_row = int(np.flatnonzero(term.J[:, hip.velocity_start()])[0])
+        assert w[hip_row] == 0.0
+        assert 0.0 < w[row] <= 10.0
+        weights.append(w[row])
+        qk, vk, dt = upper - d, 3.0, 1e-3
+        while vk > 0:  # hold the asked deceleration
+            vk += a[row] * dt
+            qk += vk * dt
+        assert upper - 0.05 - 0.01 < qk < upper - 0.05 + 0.01, (d, qk)
+        # the same joint moving away from that limit: no row
+        v[knee.velocity_start()] = -3.0
+        hrp4.SetVelocities(ctx, v)
+        term = task.evaluate(hrp4, ctx)
+        assert task.row_weight_vector(term.dim)[row] == 0.0
+    assert weights[1] > weights[0]

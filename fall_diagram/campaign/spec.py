@@ -138,6 +138,8 @@ class Campaign:
     file: str
     config: CampaignConfig
     runs: list[RunSpec]
+    # command-line changes on top of the file (`sweep --set`, `--methods`), for the manifest
+    overrides: dict = dc.field(default_factory=dict)
 
     @property
     def falls(self) -> int:
@@ -156,9 +158,15 @@ def campaign_names(filename: Path) -> list[str]:
     return [k for k in root if not str(k).startswith("_")]
 
 
-def load_campaign(filename: str | Path, name: str | None = None) -> Campaign:
+def load_campaign(filename: str | Path, name: str | None = None, *,
+                  set_values: dict | None = None,
+                  methods: list[str] | None = None) -> Campaign:
     """Loads, validates and resolves a campaign: every run, with its resolved scenario.
-    Any mistake is a CampaignError naming the file and the field."""
+    Any mistake is a CampaignError naming the file and the field.
+
+    set_values: parameters (or scenario field paths) set in every family on top of the
+    file's (`fall-diagram sweep --set KEY=VALUE`): an ablation of the whole campaign.
+    methods: the methods of every family instead of the file's (`sweep --methods`)."""
     filename = Path(filename)
     names = campaign_names(filename)
     if name is None:
@@ -178,7 +186,17 @@ def load_campaign(filename: str | Path, name: str | None = None) -> Campaign:
                                  child_name=name, defaults=CampaignConfig())
     except Exception as e:  # noqa: BLE001
         raise CampaignError(f"{where}: {_explain(e)}") from None
-    _validate(config, where)
+    overrides = {}
+    if methods is not None:
+        config.methods = list(methods)
+        for f in config.families:
+            f.methods = None
+        overrides["methods"] = list(methods)
+    if set_values:
+        for f in config.families:
+            f.set.update(set_values)
+        overrides["set"] = dict(set_values)
+    _validate(config, where if not overrides else f"{where} (with {overrides})")
     runs = []
     for i, family in enumerate(config.families):
         runs += _family_runs(config, family, filename.resolve().parent,
@@ -188,7 +206,8 @@ def load_campaign(filename: str | Path, name: str | None = None) -> Campaign:
         dup = next(r for r in ids if ids.count(r) > 1)
         raise CampaignError(f"{where}: two falls resolve to the same scenario ({dup}): "
                             "remove the duplicate axis values")
-    return Campaign(name=name, file=str(filename), config=config, runs=runs)
+    return Campaign(name=name, file=str(filename), config=config, runs=runs,
+                    overrides=overrides)
 
 
 def _check(cond: bool, where: str, field: str, what: str) -> None:

@@ -97,6 +97,7 @@ def run_campaign(campaign: Campaign, out: Path, engine, *, resume: bool = False,
         "runs": len(runs), "falls": len({r.fall_id for r in runs}),
         "methods": campaign.config.methods,
         "families": [f.name for f in campaign.config.families],
+        "overrides": campaign.overrides,
         "engine": engine.name, "workers": getattr(engine, "workers", None),
         "versions": versions(), "host": platform.node(),
     })

@@ -11,7 +11,7 @@ from fall_diagram.gain_qp import GainQp
 from fall_diagram.layouts import QP_STATUS
 from fall_diagram.robot import Robot
 from fall_diagram.systems.gain_controllers import CommandSelector, GainController
-from fall_diagram.tasks import VectorOrientationTask
+from fall_diagram.tasks import JointLimitDamperTask, VectorOrientationTask
 
 
 class AdaptiveGains(GainController):
@@ -49,6 +49,8 @@ class AdaptiveGains(GainController):
         k_max, b_max: per-motor upper bounds of K and B.
         com_task: the QP's CoM task over the touching bodies (paper eq. 14).
         stiff_motors: motor names kept out of S (stiff gains) whatever touches.
+        limit_damper: (weight, interaction distance, safety distance) of the QP's
+            joint-limit damper task (``tasks.JointLimitDamperTask``); weight 0: none.
         torque_guard: between ticks, at every plant step (needs impact_tick_step), the
             held gains' PD torque on S is predicted one step ahead from the measured
             state and the acceleration over the last step; where it exceeds
@@ -62,7 +64,7 @@ class AdaptiveGains(GainController):
                  k_max: np.ndarray, b_max: np.ndarray, com_task: bool,
                  torso_weight: float = 0.0, torso_kp: float = 50.0,
                  impact_window: float = 0.0, stiff_motors=(),
-                 torque_guard: float | None = None):
+                 torque_guard: float | None = None, limit_damper=(0.0, 0.2, 0.05)):
         super().__init__(robot, kp_stiff, kd_stiff, period, impact_tick_step, impact_window)
         self._guard = None if torque_guard is None or not impact_tick_step else float(
             torque_guard)
@@ -78,6 +80,10 @@ class AdaptiveGains(GainController):
             self._tasks.append(VectorOrientationTask(
                 robot.frame("torso"), [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], name="torso_upright",
                 weight=torso_weight, kp=torso_kp))
+        if limit_damper[0] > 0:
+            self._tasks.append(JointLimitDamperTask(
+                interaction_distance=limit_damper[1], safety_distance=limit_damper[2],
+                weight=limit_damper[0]))
         nu = robot.nu
         self._kinematics_port = self.DeclareAbstractInputPort("kinematics", Value[object]())
         self._frozen_port = self.DeclareVectorInputPort("q_frozen", nu)

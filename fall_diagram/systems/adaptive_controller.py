@@ -159,6 +159,9 @@ class AdaptiveGains(GainController):
         """The torque guard (see the class docstring)."""
         if self._guard is None:
             return False
+        sel = context.get_discrete_state(self._selected_index).get_value() > 0.5
+        if not np.any(sel):  # nothing selected: nothing to guard (the ticks store v)
+            return False
         kinematics = self.kinematics(context)
         if not kinematics.finite:
             return False
@@ -167,8 +170,7 @@ class AdaptiveGains(GainController):
         prev = context.get_discrete_state(self._v_step_index).get_value()
         discrete_state.get_mutable_vector(self._v_step_index).SetFromVector(
             np.concatenate([[t], v]))
-        sel = context.get_discrete_state(self._selected_index).get_value() > 0.5
-        if not np.any(sel) or prev[0] < 0 or not t > prev[0]:
+        if prev[0] < 0 or not t > prev[0]:
             return False
         state = context.get_discrete_state()
         kp = state.get_value(self._kp_index)[sel]

@@ -30,9 +30,11 @@ VARIANTS = {
     "+ hold rows and engagement floor (the adaptive defaults' QP)": {
         "adaptive.qp.hold_torque_rows": True, "adaptive.qp.engagement_floor": 0.2,
     },
-    "+ hold rows, engagement floor and torque guard (the adaptive defaults)": {
+    "+ hold rows, engagement floor, gain-rate term, torque guard, joint-limit damper "
+    "(the adaptive defaults)": {
         "adaptive.qp.hold_torque_rows": True, "adaptive.qp.engagement_floor": 0.2,
-        "adaptive.torque_guard": 1.02,
+        "adaptive.qp.gain_rate_weight": 1.0e4, "adaptive.torque_guard": 1.02,
+        "adaptive.limit_damper_weight": 1000.0,
     },
     "paper's two-sided hard eq. (11)": {
         "adaptive.qp.contact_velocity_one_sided": False,

@@ -516,11 +516,14 @@ class AdaptiveConfig:
     # controller.control_period. Beyond the paper, on by default (docs/method.md, "The
     # torque over the hold, and no servo-off joint"; ablation: benchmarks/campaigns/
     # gain_ablations.yaml): the torque bounded at the hold's ends for the accelerations
-    # measured over the last hold (hold_torque_rows, hold_acceleration_gain 1), and
-    # K >= 0.2 K_max on every selected joint (engagement_floor). The paper's QP:
-    # scenarios/drop_1m_paper_qp.yaml turns both off.
+    # measured over the last hold (hold_torque_rows, hold_acceleration_gain 1),
+    # K >= 0.2 K_max on every selected joint (engagement_floor), and the gain-rate term
+    # (gain_rate_weight 1e4: the fall suite's drops lose their gain reversals, its pushes
+    # keep their 10 ms peaks; docs/reproduction.md, "Gain ablations"). The paper's QP:
+    # scenarios/drop_1m_paper_qp.yaml turns them off.
     qp: GainQpConfig = dc.field(default_factory=lambda: GainQpConfig(
-        hold_torque_rows=True, hold_acceleration_gain=1.0, engagement_floor=0.2))
+        hold_torque_rows=True, hold_acceleration_gain=1.0, engagement_floor=0.2,
+        gain_rate_weight=1.0e4))
     # What follows the absorption of a feet-first landing (beyond the paper).
     stance: StanceConfig = dc.field(default_factory=StanceConfig)
 

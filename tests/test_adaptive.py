@@ -186,8 +186,9 @@ def test_the_adaptive_robot_stands_after_the_1m_drop():
     assert not m["torso_contact"] and not m["head_contact"]
 
 
-PAPER_ROWS = ("  controller: {adaptive: {torque_guard: null, qp: {hold_torque_rows: false, "
-              "engagement_floor: null}}}\n")
+PAPER_ROWS = ("  controller: {adaptive: {torque_guard: null, limit_damper_weight: 0.0, "
+              "qp: {hold_torque_rows: false, "
+              "engagement_floor: null, gain_rate_weight: 0.0}}}\n")
 
 
 def test_torque_promise_holds_between_ticks_in_tilted_moving_drops():

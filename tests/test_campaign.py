@@ -84,6 +84,11 @@ def test_smoke_campaign_has_a_row_per_run(smoke_local):
     cli("report", smoke_local)
     text = report.read_text()
     assert "## Family `pushes`" in text and "| adaptive |" in text
+    # the adaptive runs' gain metrics, one row per family with gains: the drop's row
+    gains = text.split("## Adaptive gains")[1].split("## Family")[0]
+    drop_row = next(line for line in gains.splitlines() if line.startswith("| drops |"))
+    assert drop_row.startswith("| drops | adaptive | ")
+    assert "| stiff |" not in gains  # a fixed-gain method has no gain metrics
     assert (smoke_local / "damage_boxplots.png").stat().st_size > 10_000
 
 

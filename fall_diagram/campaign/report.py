@@ -99,6 +99,40 @@ def summary_table(df: pd.DataFrame, group: str = "method") -> str:
     return "\n".join(lines) + "\n"
 
 
+def gains_table(df: pd.DataFrame) -> str:
+    """The adaptive gains per family (docs/campaigns.md): runs whose selected joints'
+    commanded torque stays within 1.05 x their limits at every plant step, its largest
+    ratio, the median over runs of the K and B direction reversals per second, of the
+    fraction of joint-ticks at a gain bound and of the loaded joint-ticks with K = B = 0,
+    the runs above 2 % of the latter, and the torque guard's extra ticks. Empty when no
+    run has gain metrics."""
+    ok = df[(df["status"] == OK) & df["max_selected_torque_ratio"].notna()] \
+        if "max_selected_torque_ratio" in df else df.iloc[0:0]
+    if ok.empty:
+        return ""
+    header = ["family", "method", "runs with gains", "selected τ <= 1.05 x τ_max",
+              "largest ratio", "K reversals / s (median)", "B reversals / s (median)",
+              "at a bound (median)", "K = B = 0 loaded (median)", "runs with K = B = 0 > 2 %",
+              "guard ticks med / max"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for (family, method), rows in ok.groupby(["family", "method"], sort=False):
+        ratio = pd.to_numeric(rows["max_selected_torque_ratio"], errors="coerce")
+        zero = pd.to_numeric(_col(rows, "gain_zero_fraction"), errors="coerce")
+        guard = pd.to_numeric(_col(rows, "qp_guard_ticks"), errors="coerce")
+        cells = [str(family), str(method), str(len(rows)), _rate(ratio <= 1.05),
+                 _num(ratio.max(), 3),
+                 _num(pd.to_numeric(_col(rows, "gain_K_reversals_per_s_median"),
+                                    errors="coerce").median(), 1),
+                 _num(pd.to_numeric(_col(rows, "gain_B_reversals_per_s_median"),
+                                    errors="coerce").median(), 1),
+                 _num(pd.to_numeric(_col(rows, "gain_at_bound_fraction"),
+                                    errors="coerce").median(), 2),
+                 _num(zero.median(), 3), str(int((zero > 0.02).sum())),
+                 f"{_num(guard.median(), 1)} / {_num(guard.max(), 0)}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _ordered(df: pd.DataFrame) -> pd.DataFrame:
     order = {m: i for i, m in enumerate(_methods(df))}
     return df.sort_values("method", key=lambda s: s.map(order), kind="stable")
@@ -232,6 +266,12 @@ def write_report(out: Path, markdown: Path | None = None) -> Path:
             "0.2 rad/s; contact rates: runs in which the head, or the torso or pelvis, "
             "touched anything (docs/campaigns.md).\n",
             "## All runs\n", summary_table(df)]
+    gains = gains_table(df)
+    if gains:
+        text += ["## Adaptive gains\n",
+                 "The gain QP's selected joints after their impact, before rest (docs/"
+                 "campaigns.md): the torque promise at every plant step, gain reversals, "
+                 "gains at a bound, servo-off joint-ticks, torque-guard ticks.\n", gains]
     plots = [_boxplots(df, plot_dir / "damage_boxplots.png")]
     for family, rows in df.groupby("family", sort=False):
         text += [f"## Family `{family}`\n", summary_table(rows)]

@@ -28,9 +28,15 @@ OUTCOMES = {
     "leg/torso stop arrival": lambda d: pd.to_numeric(d["stop_arrivals_legs_torso"]) > 0,
     "head contact": lambda d: d["head_contact"],
     "torso contact": lambda d: d["torso_contact"],
-    "QP failure": lambda d: (pd.to_numeric(d.get("qp_failures", 0)).fillna(0)
-                             + pd.to_numeric(d.get("preimpact_qp_failures", 0)).fillna(0)) > 0,
+    "QP failure": lambda d: (_count(d, "qp_failures") + _count(d, "preimpact_qp_failures")) > 0,
 }
+
+
+def _count(d: pd.DataFrame, column: str) -> pd.Series:
+    """A count column as numbers (0 where absent: a campaign without that QP)."""
+    if column not in d:
+        return pd.Series(0.0, index=d.index)
+    return pd.to_numeric(d[column]).fillna(0)
 METRICS = ("peak_imu_accel_z_filtered_mps2", "peak_imu_accel_z_filtered_after_10ms_mps2",
            "max_torque_ratio", "final_torso_tilt_rad")
 

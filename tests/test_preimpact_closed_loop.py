@@ -1,4 +1,5 @@
-"""Closed loop of the pre-impact stage (paper IV): forward push onto a flat floor."""
+"""Closed loop of the pre-impact stage (paper IV): the forward push onto a flat floor, and
+the sideways, backward, wall, table and two-obstacle falls."""
 
 import functools
 
@@ -168,3 +169,38 @@ def test_a_sole_retouch_in_a_detected_fall_is_a_support_not_an_impact():
     assert not rule["torso_contact"] and not rule["head_contact"]
     assert old["torso_contact"]
     assert rule["peak_imu_accel_z_filtered_mps2"] < old["peak_imu_accel_z_filtered_mps2"]
+
+
+# Per fall: (scenario, the hand-to-BIP bound of the first hand to touch (m), the torso
+# error bound at the first hand contact (rad)). The bounds sit 10-30 % above what the
+# code reaches at 1d625f6 (sideways 0.13 m / 0.52 rad, wall 0.27 / 0.01, two obstacles
+# 0.22 / 0.03, backward 0.10 / 0.02; the sideways torso was at 0.72 rad before the sole
+# re-touch rule): where they exceed the issue's targets (0.15 m, 0.3 rad) the target is
+# not met (docs/reproduction.md).
+OTHER_FALLS = [
+    ("push_sideways", 0.20, 0.65),
+    ("fall_wall", 0.30, 0.10),
+    ("fall_two_obstacles", 0.28, 0.10),
+    ("push_backward", 0.15, 0.10),
+]
+
+
+@pytest.mark.parametrize("name, bip_bound, torso_bound", OTHER_FALLS,
+                         ids=[f[0] for f in OTHER_FALLS])
+def test_falls_in_other_directions_and_obstacles_land_on_the_hands(name, bip_bound,
+                                                                   torso_bound):
+    """The sideways push, the wall behind, the two obstacles and the backward push, for
+    their whole scenario (1.6-1.9 s after the first hand contact): a hand makes the first
+    impact, the head touches nothing, the first hand lands within bip_bound of its BIP (on
+    its surface's plane), the torso is within torso_bound of its target at that contact,
+    and no QP fails."""
+    from fall_diagram.simulate import run
+
+    m = run(load_scenario(SCENARIOS / f"{name}.yaml"), "adaptive", record=False).metrics
+    assert m["first_impact_body"] in ("r_hand", "l_hand"), m["impact_times_s"]
+    assert not m["head_contact"]
+    first = m["first_impact_body"]
+    assert m["first_hand_contact_to_bip_m"][first] <= bip_bound, m["first_hand_contact_to_bip_m"]
+    assert m["torso_orientation_error_at_impact_rad"] <= torso_bound
+    assert m["preimpact_qp_failures"] == 0 and m["qp_failures"] == 0
+    assert m["max_selected_torque_ratio"] <= 1.05

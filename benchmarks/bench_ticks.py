@@ -58,7 +58,7 @@ def stats(values) -> str:
 
 def rtf_of(src: str | None, scenarios: str, method: str) -> dict:
     """{scenario: real-time factor} of one run of every scenario with the checkout `src`
-    (None: this one), in a fresh process."""
+    (None: this one) and its own scenario files, in a fresh process."""
     import json
     import os
     import subprocess
@@ -72,7 +72,7 @@ def rtf_of(src: str | None, scenarios: str, method: str) -> dict:
         "from fall_diagram.simulate import run\n"
         f"names = {scenarios!r}.split(',') if {scenarios!r} else None\n"
         "out = {}\n"
-        f"for f in sorted(Path({str(REPO / 'scenarios')!r}).glob('*.yaml')):\n"
+        f"for f in sorted(Path({str(Path(src or REPO) / 'scenarios')!r}).glob('*.yaml')):\n"
         "    for n in scenario_names(f):\n"
         "        if names and n not in names: continue\n"
         f"        m = run(load_scenario(f, n), {method!r}, record=False).metrics\n"

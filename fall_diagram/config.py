@@ -495,6 +495,11 @@ class AdaptiveConfig:
     # every step while it stays there (2138 guard ticks in one wall fall of the suite, 0
     # with 1.02; docs/method.md). None = off.
     torque_guard: Optional[float] = 1.02
+    # When the impacted chains have no touching contact point (they bounced off), the gain
+    # QP solves without contacts (the free-flight dynamics) instead of holding the last
+    # gains (beyond the paper, which does not say; the held gains of a hand that left the
+    # floor exceeded the torque limits in the push falls). false: hold them.
+    airborne_qp: bool = True
     # Motors that keep the stiff gains after an impact although their chain is selected
     # (beyond the paper). A sole's ankle joints carry the moment with which the floor
     # rights the body when a foot lands on an edge: compliant, they let the body keep

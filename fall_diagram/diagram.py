@@ -388,7 +388,7 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
         return AdaptiveGains(robot, kp, kd, a.qp, c.control_period, step,
                              c.impact_force_threshold, a.k_max_stiff_ratio * kp, b_max,
                              a.com_task, a.torso_weight, a.torso_kp, a.impact_window,
-                             a.stiff_motors, a.torque_guard,
+                             a.stiff_motors, a.torque_guard, a.airborne_qp,
                              limit_damper=(a.limit_damper_weight, a.limit_interaction_distance,
                                            a.limit_safety_distance))
     raise ScenarioError(f"unknown method '{method}'")

@@ -111,7 +111,7 @@ PREIMPACT_STATUS = VectorLayout("preimpact_status", [
 # AdaptiveGains' qp_status.
 QP_STATUS = VectorLayout("qp_status", [
     ("active", 1, 0.0),  # 1 once a chain is compliant (the QP runs), else 0
-    ("success", 1, -1.0),  # last tick: 1 solved, 0 failed (gains held), -1 none yet
+    ("success", 1, -1.0),  # last tick: 1 solved, 0 failed (gains held), -1 none yet or held (no contact, airborne_qp off)
     ("failures", 1, 0.0),  # failures counted since the start
     ("ticks", 1, 0.0),  # QP ticks run since the start
     ("solve_ms", 1, 0.0),  # last tick: solver time

@@ -28,9 +28,10 @@ drop_1m_paper_qp:
     adaptive:
       stance: {enabled: false}   # the paper leaves what follows the absorption open
       # the paper's eqs. (10)-(15) at the control ticks only: no hold rows, no engagement
-      # floor, no gain-rate term, no joint-limit damper, no torque-guard ticks between them
-      # (docs/method.md)
+      # floor, no gain-rate term, no joint-limit damper, no torque-guard ticks between them,
+      # the last gains held while no contact is left (docs/method.md)
       torque_guard: null
+      airborne_qp: false
       limit_damper_weight: 0.0
       qp: {hold_torque_rows: false, engagement_floor: null, gain_rate_weight: 0.0}
   fall_detection:

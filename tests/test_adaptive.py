@@ -187,6 +187,7 @@ def test_the_adaptive_robot_stands_after_the_1m_drop():
 
 
 PAPER_ROWS = ("  controller: {adaptive: {torque_guard: null, limit_damper_weight: 0.0, "
+              "airborne_qp: false, "
               "qp: {hold_torque_rows: false, "
               "engagement_floor: null, gain_rate_weight: 0.0}}}\n")
 
@@ -221,25 +222,31 @@ def test_torque_promise_holds_between_ticks_in_tilted_moving_drops():
 def test_torque_guard_keeps_the_promise_when_the_hands_bounce():
     """The forward push: the hands land, bounce off and land again, and the arm joints'
     e and edot change within a 5 ms hold faster than the hold rows predict. With the
-    torque guard (default) the QP re-solves at the plant steps where the held gains
-    would exceed a limit (also while the bounced-off chains have no contact: the QP
-    without contacts), and no selected joint's commanded torque exceeds 1.05 x its
-    limit at any plant step after its first tick; without it, the same fall exceeds it."""
+    defaults (the torque guard re-solves the QP at the plant steps where the held gains
+    would exceed a limit, and a chain that bounced off gets the QP without contacts
+    instead of its last gains) no selected joint's commanded torque exceeds 1.05 x its
+    limit at any plant step after its first tick; with neither (the last gains held
+    through the bounce, the QP at the control ticks only) the same fall exceeds it. On
+    drake 1.58 with DAQP the guard itself also has to act (on drake 1.51.1 with Clarabel
+    this fall's trajectory needs only the QP without contacts)."""
     from conftest import SCENARIOS
+    from fall_diagram.gain_qp import available_solvers
     from fall_diagram.scenario import load_scenario
     from fall_diagram.simulate import run
 
-    def metrics(guard_off):
+    def metrics(off):
         s = load_scenario(SCENARIOS / "push_forward.yaml")
-        if guard_off:
+        if off:
             s.controller.adaptive.torque_guard = None
+            s.controller.adaptive.airborne_qp = False
         return run(s, "adaptive", record=False).metrics
 
     guarded, unguarded = metrics(False), metrics(True)
     assert guarded["first_impact_body"].endswith("hand")
     assert guarded["qp_failures"] == 0
-    assert guarded["qp_guard_ticks"] > 0
     assert guarded["max_selected_torque_ratio"] <= 1.05, guarded["max_selected_torque_ratio"]
+    if "daqp" in available_solvers():
+        assert guarded["qp_guard_ticks"] > 0
     assert unguarded["qp_guard_ticks"] == 0
     assert unguarded["max_selected_torque_ratio"] > 1.05, unguarded["max_selected_torque_ratio"]
 

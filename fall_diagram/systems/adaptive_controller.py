@@ -51,6 +51,8 @@ class AdaptiveGains(GainController):
         stiff_motors: motor names kept out of S (stiff gains) whatever touches.
         limit_damper: (weight, interaction distance, safety distance) of the QP's
             joint-limit damper task (``tasks.JointLimitDamperTask``); weight 0: none.
+        airborne_qp: with no touching contact point, solve the QP without contacts
+            (True) or hold the last gains (False).
         torque_guard: between ticks, at every plant step (needs impact_tick_step), the
             held gains' PD torque on S is predicted one step ahead from the measured
             state and the acceleration over the last step; where it exceeds
@@ -64,11 +66,13 @@ class AdaptiveGains(GainController):
                  k_max: np.ndarray, b_max: np.ndarray, com_task: bool,
                  torso_weight: float = 0.0, torso_kp: float = 50.0,
                  impact_window: float = 0.0, stiff_motors=(),
-                 torque_guard: float | None = None, limit_damper=(0.0, 0.2, 0.05)):
+                 torque_guard: float | None = None, airborne_qp: bool = True,
+                 limit_damper=(0.0, 0.2, 0.05)):
         super().__init__(robot, kp_stiff, kd_stiff, period, impact_tick_step, impact_window)
         self._guard = None if torque_guard is None or not impact_tick_step else float(
             torque_guard)
         self._h = float(impact_tick_step) if impact_tick_step else 0.0
+        self._airborne_qp = bool(airborne_qp)
         self._stiff_motors = frozenset(robot.motor(m) for m in stiff_motors)
         self._qp_config = qp_config
         self._threshold = float(contact_threshold)
@@ -230,7 +234,8 @@ class AdaptiveGains(GainController):
         guarded.SetFromVector(mask)
         points = [p for k in in_contact for p in self.contact_points[k]]
         solution = None
-        if kinematics.finite:  # no contact (a chain bounced off): the free-flight QP
+        airborne = not points  # the chains bounced off: no contact for the QP
+        if kinematics.finite and (points or self._airborne_qp):  # else: hold, no failure
             prev = (last_kp[sel], last_kd[sel]) if np.isfinite(last_kp[sel]).all() else None
             qdd_prev = context.get_discrete_state(self._qdd_index).get_value()
             solution = self.qp_for(selected).solve(
@@ -245,13 +250,14 @@ class AdaptiveGains(GainController):
             last_kd[sel] = np.maximum(solution.B_S, 0.0)
             discrete_state.get_mutable_vector(self._qdd_index).SetFromVector(
                 solution.qdd[self._act_v])
-        else:
+        elif not (airborne and not self._airborne_qp):
             status = QP_STATUS.pack(status, failures=QP_STATUS.get(status, "failures") + 1)
         # selected motors: this tick's gains, else the last feasible ones, else stiff
         have = sel[np.isfinite(last_kp[sel])]
         kp[have], kd[have] = last_kp[have], last_kd[have]
         status = QP_STATUS.pack(
-            status, active=1.0, success=1.0 if ok else 0.0,
+            status, active=1.0,
+            success=1.0 if ok else (-1.0 if airborne and not self._airborne_qp else 0.0),
             ticks=QP_STATUS.get(status, "ticks") + 1, num_selected=len(selected),
             num_contacts=len(points))
         if solution is not None:

@@ -373,6 +373,10 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
                 ">= 0, and 0 <= limit_safety_distance < limit_interaction_distance (got "
                 f"{a.limit_damper_weight}, {a.limit_safety_distance}, "
                 f"{a.limit_interaction_distance})")
+        if a.limit_damper_joints not in ("all", "selected"):
+            raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive."
+                                "limit_damper_joints must be 'all' or 'selected', not "
+                                f"'{a.limit_damper_joints}'")
         if a.torque_guard is not None and step is None:
             raise ScenarioError(
                 f"scenario '{scenario.name}': controller.adaptive.torque_guard runs at plant "
@@ -390,7 +394,7 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
                              a.com_task, a.torso_weight, a.torso_kp, a.impact_window,
                              a.stiff_motors, a.torque_guard, a.airborne_qp,
                              limit_damper=(a.limit_damper_weight, a.limit_interaction_distance,
-                                           a.limit_safety_distance))
+                                           a.limit_safety_distance, a.limit_damper_joints))
     raise ScenarioError(f"unknown method '{method}'")
 
 

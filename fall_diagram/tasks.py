@@ -594,6 +594,7 @@ class JointLimitDamperTask(Task):
     def __init__(self, interaction_distance: float = 0.2, safety_distance: float = 0.05,
                  min_distance: float = 0.005, **kw):
         super().__init__(**kw)
+        self.velocity_indices = None  # set_joints(): the rows that may weigh; None: all
         self.interaction_distance = float(interaction_distance)
         self.safety_distance = float(safety_distance)
         self.min_distance = float(min_distance)
@@ -609,6 +610,12 @@ class JointLimitDamperTask(Task):
     @property
     def dim(self) -> int:
         return 0 if self._plant is None else len(self.iq)
+
+    def set_joints(self, velocity_indices=None) -> None:
+        """Only the joints at these velocity indices get rows that weigh (None: every
+        actuated joint); the task's dimension does not change."""
+        self.velocity_indices = None if velocity_indices is None else \
+            np.asarray(velocity_indices, dtype=int).copy()
 
     def _resolve(self, plant) -> None:
         if self._plant is plant:
@@ -636,6 +643,8 @@ class JointLimitDamperTask(Task):
         closeness[~np.isfinite(d)] = 0.0
         closeness[v == 0] = 0.0
         self._w = closeness * closeness
+        if self.velocity_indices is not None:
+            self._w[~np.isin(self.iv, self.velocity_indices)] = 0.0
         self._desired = -v * np.abs(v) / (2.0 * np.maximum(d - d_s, self.min_distance))
         self._desired[self._w == 0] = 0.0
         return TaskTerm(g=q.copy(), J=self._J, Jdot_v=self._zero, g_dot=v)

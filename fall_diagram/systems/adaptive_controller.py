@@ -49,8 +49,9 @@ class AdaptiveGains(GainController):
         k_max, b_max: per-motor upper bounds of K and B.
         com_task: the QP's CoM task over the touching bodies (paper eq. 14).
         stiff_motors: motor names kept out of S (stiff gains) whatever touches.
-        limit_damper: (weight, interaction distance, safety distance) of the QP's
-            joint-limit damper task (``tasks.JointLimitDamperTask``); weight 0: none.
+        limit_damper: (weight, interaction distance, safety distance, "all" or
+            "selected" joints) of the QP's joint-limit damper task
+            (``tasks.JointLimitDamperTask``); weight 0: none.
         airborne_qp: with no touching contact point, solve the QP without contacts
             (True) or hold the last gains (False).
         torque_guard: between ticks, at every plant step (needs impact_tick_step), the
@@ -67,7 +68,7 @@ class AdaptiveGains(GainController):
                  torso_weight: float = 0.0, torso_kp: float = 50.0,
                  impact_window: float = 0.0, stiff_motors=(),
                  torque_guard: float | None = None, airborne_qp: bool = True,
-                 limit_damper=(0.0, 0.2, 0.05)):
+                 limit_damper=(0.0, 0.2, 0.05, "all")):
         super().__init__(robot, kp_stiff, kd_stiff, period, impact_tick_step, impact_window)
         self._guard = None if torque_guard is None or not impact_tick_step else float(
             torque_guard)
@@ -84,10 +85,13 @@ class AdaptiveGains(GainController):
             self._tasks.append(VectorOrientationTask(
                 robot.frame("torso"), [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], name="torso_upright",
                 weight=torso_weight, kp=torso_kp))
+        self._damper = None
         if limit_damper[0] > 0:
-            self._tasks.append(JointLimitDamperTask(
+            self._damper = JointLimitDamperTask(
                 interaction_distance=limit_damper[1], safety_distance=limit_damper[2],
-                weight=limit_damper[0]))
+                weight=limit_damper[0])
+            self._tasks.append(self._damper)
+        self._damper_selected_only = len(limit_damper) > 3 and limit_damper[3] == "selected"
         nu = robot.nu
         self._kinematics_port = self.DeclareAbstractInputPort("kinematics", Value[object]())
         self._frozen_port = self.DeclareVectorInputPort("q_frozen", nu)
@@ -229,6 +233,8 @@ class AdaptiveGains(GainController):
         if np.all(self._stance_port.Eval(context)[sel] > 0.5):
             return kp, kd  # the stance controller drives them (CommandSelector)
         in_contact = [k for k in touched if forces[k] > self._threshold]
+        if self._damper is not None and self._damper_selected_only:
+            self._damper.set_joints(self._act_v[sel])
         mask = np.zeros(robot.nu)
         mask[sel] = 1.0
         guarded.SetFromVector(mask)

@@ -326,3 +326,9 @@ def test_joint_limit_damper_stops_joints_before_their_limits(hrp4):
         term = task.evaluate(hrp4, ctx)
         assert task.row_weight_vector(term.dim)[row] == 0.0
     assert weights[1] > weights[0]
+    # restricted to other joints (the gain QP's selected set without the knee): no row
+    task.set_joints([hip.velocity_start()])
+    v[knee.velocity_start()] = 3.0
+    hrp4.SetVelocities(ctx, v)
+    term = task.evaluate(hrp4, ctx)
+    assert task.row_weight_vector(term.dim)[row] == 0.0 and term.dim == len(w)

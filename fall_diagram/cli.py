@@ -7,11 +7,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_load
-
 from fall_diagram.campaign.engines import EngineError, make_engine
 from fall_diagram.campaign.report import write_report
-from fall_diagram.campaign.spec import CampaignError, load_campaign
+from fall_diagram.campaign.spec import load_campaign, parse_set_values
 from fall_diagram.campaign.sweep import run_campaign
 from fall_diagram.plots import plot_all
 from fall_diagram.scenario import METHODS, ScenarioError, load_scenario
@@ -214,27 +212,11 @@ def cmd_compare(args) -> int:
     return 0
 
 
-def _set_values(items: list[str]) -> dict:
-    """KEY=VALUE pairs of `sweep --set`, each VALUE read as YAML (1.5, true, null, text)."""
-    out = {}
-    for item in items or []:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise CampaignError(f"--set {item!r}: expected KEY=VALUE, e.g. "
-                                "controller.adaptive.torque_guard=null")
-        try:
-            out[key.strip()] = yaml_load(data=f"value: {text}")["value"]
-        except Exception as e:  # noqa: BLE001 - yaml syntax errors
-            raise CampaignError(f"--set {item!r}: VALUE is not YAML: "
-                                f"{str(e).splitlines()[0]}") from None
-    return out
-
-
 def cmd_sweep(args) -> int:
     methods = None
     if args.methods:
         methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    campaign = load_campaign(args.file, args.campaign, set_values=_set_values(args.set),
+    campaign = load_campaign(args.file, args.campaign, set_values=parse_set_values(args.set),
                              methods=methods)
     engine = make_engine(args.backend, args.workers, args.ray_address)
     out = Path(args.out) if args.out else Path("out") / "campaigns" / campaign.name

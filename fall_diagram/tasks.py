@@ -481,6 +481,18 @@ class SurfacePositionTask(Task):
 # --------------------------------------------------------------------------------------
 
 
+def _joint_rows(plant, joints) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(position indices, velocity indices, selection Jacobian, zeros) of single-dof
+    joints: one task row per joint (read-only arrays)."""
+    iq = np.array([j.position_start() for j in joints], dtype=int)
+    iv = np.array([j.velocity_start() for j in joints], dtype=int)
+    J = np.zeros((len(joints), plant.num_velocities()))
+    J[np.arange(len(joints)), iv] = 1.0
+    zero = np.zeros(len(joints))
+    J.flags.writeable = zero.flags.writeable = False
+    return iq, iv, J, zero
+
+
 class PostureTask(Task):
     """Joint posture: g = q_j - q*_j on a set of single-dof joints, J = selection rows.
 
@@ -537,14 +549,7 @@ class PostureTask(Task):
         for j in joints:
             if j.num_positions() != 1 or j.num_velocities() != 1:
                 raise ValueError(f"PostureTask: joint {j.name()} is not single-dof")
-        self.iq = np.array([j.position_start() for j in joints], dtype=int)
-        self.iv = np.array([j.velocity_start() for j in joints], dtype=int)
-        J = np.zeros((len(joints), plant.num_velocities()))
-        J[np.arange(len(joints)), self.iv] = 1.0
-        J.flags.writeable = False
-        self._J = J
-        self._zero = np.zeros(len(joints))
-        self._zero.flags.writeable = False
+        self.iq, self.iv, self._J, self._zero = _joint_rows(plant, joints)
         w = self._joint_weights_spec
         if w is None:
             self.row_weights = None
@@ -623,13 +628,9 @@ class JointLimitDamperTask(Task):
         joints = [plant.get_joint_actuator(JointActuatorIndex(i)).joint()
                   for i in range(plant.num_actuators())]
         joints = [j for j in joints if j.num_positions() == 1 and j.num_velocities() == 1]
-        self.iq = np.array([j.position_start() for j in joints], dtype=int)
-        self.iv = np.array([j.velocity_start() for j in joints], dtype=int)
+        self.iq, self.iv, self._J, self._zero = _joint_rows(plant, joints)
         self.lower = plant.GetPositionLowerLimits()[self.iq]
         self.upper = plant.GetPositionUpperLimits()[self.iq]
-        self._J = np.zeros((len(joints), plant.num_velocities()))
-        self._J[np.arange(len(joints)), self.iv] = 1.0
-        self._zero = np.zeros(len(joints))
         self._plant = plant
 
     def evaluate(self, plant, context) -> TaskTerm:

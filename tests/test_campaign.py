@@ -271,12 +271,12 @@ def test_sweep_set_and_methods_change_every_family():
     option: every family's falls carry the value (null included), only the methods asked
     for run, the change is recorded for the manifest, and a mistyped field is an error
     naming it."""
-    from fall_diagram.cli import _set_values
+    from fall_diagram.campaign.spec import parse_set_values
     from fall_diagram.scenario import load_scenario
 
     suite = REPO / "scenarios" / "campaigns" / "fall_suite.yaml"
     plain = load_campaign(suite)
-    changed = load_campaign(suite, set_values=_set_values(
+    changed = load_campaign(suite, set_values=parse_set_values(
         ["controller.adaptive.torque_guard=null", "controller.adaptive.limit_damper_weight=0"]),
         methods=["adaptive"])
     assert {r.method for r in changed.runs} == {"adaptive"}

@@ -158,6 +158,23 @@ def campaign_names(filename: Path) -> list[str]:
     return [k for k in root if not str(k).startswith("_")]
 
 
+def parse_set_values(items: list[str]) -> dict:
+    """{KEY: VALUE} of `sweep --set KEY=VALUE` items, each VALUE read as YAML (1.5, true,
+    null, text); a CampaignError for a malformed item."""
+    out = {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise CampaignError(f"--set {item!r}: expected KEY=VALUE, e.g. "
+                                "controller.adaptive.torque_guard=null")
+        try:
+            out[key.strip()] = yaml_load(data=f"value: {text}")["value"]
+        except Exception as e:  # noqa: BLE001 - yaml syntax errors
+            raise CampaignError(f"--set {item!r}: VALUE is not YAML: "
+                                f"{str(e).splitlines()[0]}") from None
+    return out
+
+
 def load_campaign(filename: str | Path, name: str | None = None, *,
                   set_values: dict | None = None,
                   methods: list[str] | None = None) -> Campaign:

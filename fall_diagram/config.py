@@ -244,6 +244,24 @@ class ReshapingConfig:
     raised_surface_clearance: float = 0.12
     clearance_weight: float = 300.0
     clearance_kp: float = 400.0
+    # A hand heading for a wall (a landing surface whose unit normal has |n_z| below
+    # wall_normal_z_max) is also driven along the wall's normal onto its plane by its arm's
+    # joints alone, so that it touches before the head (beyond the paper: on a vertical
+    # surface the body part farthest along the fall touches first, while on a floor every
+    # part meets the plane when the body is level, so the fall itself brings the hands
+    # there). Arm joints only: the whole-body version leans the torso, and the head with
+    # it, towards the wall. weight 0: off (docs/tasks.md).
+    wall_approach_weight: float = 30.0
+    wall_approach_kp: float = 100.0
+    wall_normal_z_max: float = 0.5
+    # The head's collision spheres decelerate so as to stop head_clearance_safety_distance
+    # (m) before such a wall's plane once they are within head_clearance_interaction_
+    # distance of it and approach it (a soft stopping damper, tasks.
+    # PlaneClearanceDamperTask: the chest, hips and neck flex the head away; the back
+    # then meets the wall instead). weight 0: off.
+    head_clearance_weight: float = 300.0
+    head_clearance_interaction_distance: float = 0.4
+    head_clearance_safety_distance: float = 0.05
     # Posture task: bend the knees (lower the CoM, avoid the singular straight-leg falls of
     # the paper's ref. [1]); other joints towards their initial posture.
     posture_weight: float = 1.0

@@ -18,8 +18,10 @@ from fall_diagram.preimpact_qp import PreImpactQp, geometry_pairs_by_name
 from fall_diagram.qp_core import ContactPoint
 from fall_diagram.tasks import (
     Plane,
+    PlaneClearanceDamperTask,
     PostureTask,
     RelativeDistanceTask,
+    SelectedJointsTask,
     SurfacePositionTask,
     VectorOrientationTask,
     vector_orientation_targets,
@@ -107,6 +109,25 @@ class Reshaper:
                 name=f"{h}_clearance", weight=c.clearance_weight, kp=c.clearance_kp)
             for h in HANDS
         }
+        self.wall_approach_tasks = {}
+        for spec in robot.impact_bodies:
+            if spec.name not in HANDS:
+                continue
+            arm = [int(robot.v_index[robot.motor(m)]) for m in spec.motors]
+            to_plane = RelativeDistanceTask(
+                robot.frame(spec.name), [0.0, 0.0, 0.0], floor, world, [0.0, 0.0, 0.0],
+                floor, name=f"{spec.name}_to_wall")
+            self.wall_approach_tasks[spec.name] = SelectedJointsTask(
+                to_plane, arm, name=f"{spec.name}_wall_approach",
+                weight=c.wall_approach_weight, kp=c.wall_approach_kp)
+        head = dict(robot.guard_bodies)["head"].body_frame()
+        self.head_dampers = [
+            PlaneClearanceDamperTask(
+                head, sphere.p_BS, floor, radius=sphere.radius,
+                interaction_distance=c.head_clearance_interaction_distance,
+                safety_distance=c.head_clearance_safety_distance,
+                name=f"head_wall_clearance_{i}", weight=c.head_clearance_weight)
+            for i, sphere in enumerate(robot.contact_spheres.get("head", []))]
         self.distance = RelativeDistanceTask(
             robot.frame("r_hand"), [0.0, 0.0, 0.0], floor,
             robot.frame("l_hand"), [0.0, 0.0, 0.0], floor, name="hands_relative_distance",
@@ -158,10 +179,32 @@ class Reshaper:
                 clearance = self._clearance_task(ctx, hand_plan, s)
                 if clearance is not None:
                     tasks.append(clearance)
+                approach = self._wall_approach_task(hand_plan, s)
+                if approach is not None:
+                    tasks.append(approach)
             if len(surfaces) == 2:
                 self.distance.set_surfaces(surfaces["r_hand"], surfaces["l_hand"])
                 tasks.append(self.distance)
+            tasks += self._head_clearance_tasks(plan)
         return tasks
+
+    def _head_clearance_tasks(self, plan) -> list:
+        """The head's stopping dampers against the wall a hand plans to land on (the
+        first such wall: a fall heads for one)."""
+        c = self.config
+        if c.head_clearance_weight <= 0 or not self.head_dampers:
+            return []
+        for hand_plan in plan.hands.values():
+            if not hand_plan.found:
+                continue
+            surface = self.surfaces[hand_plan.surface_index]
+            n = np.asarray(surface.normal_W, dtype=float)
+            if abs(n[2]) < c.wall_normal_z_max:
+                plane = Plane.from_point_normal(hand_plan.bip_W, n)
+                for task in self.head_dampers:
+                    task.set_surface(plane)
+                return list(self.head_dampers)
+        return []
 
     def _clearance_task(self, ctx, hand_plan, s):
         """The hand's clearance task while it is not yet over its raised surface."""
@@ -178,6 +221,18 @@ class Reshaper:
         task.set_surfaces(s, s)
         task.p2_B = np.asarray(hand_plan.bip_W, dtype=float)  # a world point on the plane
         task.target = self.config.raised_surface_clearance
+        return task
+
+    def _wall_approach_task(self, hand_plan, s):
+        """The hand's approach to a wall's plane (a landing surface far from horizontal),
+        by its arm's joints; None for other surfaces or when its weight is 0."""
+        c = self.config
+        n = np.asarray(self.surfaces[hand_plan.surface_index].normal_W, dtype=float)
+        if c.wall_approach_weight <= 0 or abs(n[2]) >= c.wall_normal_z_max:
+            return None
+        task = self.wall_approach_tasks[hand_plan.hand]
+        task.inner.set_surfaces(s, s)
+        task.inner.p2_B = np.asarray(hand_plan.bip_W, dtype=float)  # a point on the plane
         return task
 
     def _surface_normal(self, plan, hand_plan) -> np.ndarray:

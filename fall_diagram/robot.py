@@ -271,9 +271,11 @@ class Robot:
             names.index(s))]) for s in SOLE_FRAMES}
 
     def _find_contact_spheres(self, scene_graph) -> None:
+        """The collision spheres of the impact bodies and of the guard bodies (head,
+        torso, pelvis), by their short names."""
         inspector = scene_graph.model_inspector()
-        for spec in self.impact_bodies:
-            body = self.body(spec.body)
+        named = [(spec.name, self.body(spec.body)) for spec in self.impact_bodies]
+        for name, body in named + list(self.guard_bodies):
             spheres = []
             for gid in self.plant.GetCollisionGeometriesForBody(body):
                 shape = inspector.GetShape(gid)
@@ -282,4 +284,4 @@ class Robot:
                     spheres.append(ContactSphere(X_BG.translation().copy(), shape.radius()))
                 else:
                     spheres.append(ContactSphere(X_BG.translation().copy(), 0.0))
-            self.contact_spheres[spec.name] = spheres
+            self.contact_spheres[name] = spheres

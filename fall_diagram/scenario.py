@@ -288,6 +288,17 @@ def validate_scenario(s: Scenario, where: str) -> None:
     period = c.reshaping.landing_search_period
     _check(period is None or period > 0, where, "controller.reshaping.landing_search_period",
            "must be > 0 (or null: at every evaluation)")
+    for field in ("wall_approach_weight", "wall_approach_kp"):
+        _check(getattr(c.reshaping, field) >= 0, where, f"controller.reshaping.{field}",
+               "must be >= 0")
+    _check(c.reshaping.head_clearance_weight >= 0, where,
+           "controller.reshaping.head_clearance_weight", "must be >= 0")
+    _check(0.0 <= c.reshaping.head_clearance_safety_distance
+           < c.reshaping.head_clearance_interaction_distance, where,
+           "controller.reshaping.head_clearance_safety_distance",
+           "must be >= 0 and below head_clearance_interaction_distance")
+    _check(0.0 < c.reshaping.wall_normal_z_max <= 1.0, where,
+           "controller.reshaping.wall_normal_z_max", "must be in (0, 1]")
     rest = s.stop_at_rest
     for field in ("settle_time", "base_translation", "base_rotation", "com_translation"):
         _check(getattr(rest, field) > 0, where, f"stop_at_rest.{field}", "must be > 0")

@@ -476,6 +476,34 @@ class SurfacePositionTask(Task):
                         Jdot_v=Rt @ a_vp.reshape(3), g_dot=J @ plant.GetVelocities(context))
 
 
+class SelectedJointsTask(Task):
+    """Another task driven by a subset of the joints only (mc_rtc's "active joints"):
+    the inner task's g, g_dot and Jdot_v, with the Jacobian's columns outside
+    `velocity_indices` set to zero. The QP then asks only those joints for the task's
+    acceleration; what the other joints do still moves g (g_dot is the true rate), but
+    the task does not ask them to. The weight, gains and name are this task's own."""
+
+    default_name = "selected_joints"
+
+    def __init__(self, inner: Task, velocity_indices, **kw):
+        super().__init__(**kw)
+        self.inner = inner
+        idx = np.asarray(velocity_indices, dtype=int).reshape(-1)
+        if idx.size == 0:
+            raise ValueError(f"task {self.name}: no joints selected")
+        self.velocity_indices = idx
+
+    @property
+    def dim(self) -> int:
+        return self.inner.dim
+
+    def evaluate(self, plant, context) -> TaskTerm:
+        term = self.inner.evaluate(plant, context)
+        J = np.zeros_like(term.J)
+        J[:, self.velocity_indices] = term.J[:, self.velocity_indices]
+        return TaskTerm(g=term.g, J=J, Jdot_v=term.Jdot_v, g_dot=term.g_dot)
+
+
 # --------------------------------------------------------------------------------------
 # Posture and CoM
 # --------------------------------------------------------------------------------------
@@ -649,6 +677,73 @@ class JointLimitDamperTask(Task):
         self._desired = -v * np.abs(v) / (2.0 * np.maximum(d - d_s, self.min_distance))
         self._desired[self._w == 0] = 0.0
         return TaskTerm(g=q.copy(), J=self._J, Jdot_v=self._zero, g_dot=v)
+
+    def desired_acceleration(self, term: TaskTerm) -> np.ndarray:
+        return self._desired
+
+    def row_weight_vector(self, dim: Optional[int] = None) -> np.ndarray:
+        if self._w is None:
+            raise RuntimeError(f"task {self.name}: evaluate() before row_weight_vector()")
+        return self.weight * self._w
+
+
+class PlaneClearanceDamperTask(Task):
+    """A body sphere heading for a plane decelerates so as to stop before it (beyond the
+    paper: keeps the head off a wall the robot falls against).
+
+    One row: g = n . (p - o) - radius, the signed distance of a sphere (centre p fixed in
+    the body) to the plane (origin o, unit normal n); J = n^T J_p, Jdot_v = n . a_vp. While
+    the sphere approaches (g_dot < 0) inside the interaction distance, the row asks for the
+    constant deceleration that stops it at the safety distance, g_ddot* = g_dot^2 /
+    (2 max(g - d_s, min_distance)), with the weight weight * clip((d_i - g) / (d_i - d_s),
+    0, 1)^2 (0 at the interaction distance); otherwise the row weighs 0. A soft task, as
+    JointLimitDamperTask: it never makes the QP infeasible."""
+
+    default_name = "plane_clearance_damper"
+
+    def __init__(self, frame, p_B, surface, radius: float = 0.0,
+                 interaction_distance: float = 0.4, safety_distance: float = 0.05,
+                 min_distance: float = 0.005, **kw):
+        super().__init__(**kw)
+        self.frame = _FrameRef(frame)
+        self.p_B = _vec3(p_B, "p_B")
+        self.surface = Plane.coerce(surface)
+        self.radius = float(radius)
+        self.interaction_distance = float(interaction_distance)
+        self.safety_distance = float(safety_distance)
+        self.min_distance = float(min_distance)
+        if not (0.0 <= self.safety_distance < self.interaction_distance):
+            raise ValueError(f"task {self.name}: need 0 <= safety_distance < "
+                             "interaction_distance")
+        if not self.min_distance > 0:
+            raise ValueError(f"task {self.name}: min_distance must be > 0")
+        self._desired = None
+        self._w = None
+
+    @property
+    def dim(self) -> int:
+        return 1
+
+    def set_surface(self, surface) -> None:
+        self.surface = Plane.coerce(surface)
+
+    def evaluate(self, plant, context) -> TaskTerm:
+        F = self.frame.get(plant)
+        W = plant.world_frame()
+        n = self.surface.normal_W
+        p_W = plant.CalcPointsPositions(context, F, self.p_B.reshape(3, 1), W).reshape(3)
+        Jp = plant.CalcJacobianTranslationalVelocity(context, _kV, F, self.p_B, W, W)
+        a_vp = plant.CalcBiasTranslationalAcceleration(context, _kV, F, self.p_B, W, W)
+        J = (n @ Jp).reshape(1, -1)
+        g = float(n @ (p_W - self.surface.origin_W)) - self.radius
+        g_dot = float(J[0] @ plant.GetVelocities(context))
+        d_i, d_s = self.interaction_distance, self.safety_distance
+        closeness = min(1.0, max(0.0, (d_i - g) / (d_i - d_s))) if g_dot < 0 else 0.0
+        self._w = np.array([closeness * closeness])
+        self._desired = np.array([g_dot * g_dot / (2.0 * max(g - d_s, self.min_distance))
+                                  if closeness > 0 else 0.0])
+        return TaskTerm(g=np.array([g]), J=J, Jdot_v=np.array([float(n @ a_vp.reshape(3))]),
+                        g_dot=np.array([g_dot]))
 
     def desired_acceleration(self, term: TaskTerm) -> np.ndarray:
         return self._desired

@@ -171,15 +171,46 @@ def test_a_sole_retouch_in_a_detected_fall_is_a_support_not_an_impact():
     assert rule["peak_imu_accel_z_filtered_mps2"] < old["peak_imu_accel_z_filtered_mps2"]
 
 
+def _wall_behind(wall_tasks: bool):
+    """A 188 N push to the back-left towards a wall 0.88 m away (fall suite, walls family,
+    sample 2), for 2 s: the hands land at 0.74 s and the run goes on 1.26 s after it."""
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "fall_wall.yaml")
+    s.environment.boxes[0].center = [-0.85819, -0.36709, 1.0]
+    s.environment.boxes[0].rpy = [0.0, 0.0, -2.73740]
+    s.pushes[0].force = [-149.594, -113.927, 0.0]
+    if not wall_tasks:
+        s.controller.reshaping.wall_approach_weight = 0.0
+        s.controller.reshaping.head_clearance_weight = 0.0
+    return run(s, "adaptive", duration=2.0, record=False).metrics
+
+
+def test_a_backward_fall_against_a_wall_lands_on_the_hands_not_the_head():
+    """With the wall tasks (the default: the hands approach the wall's plane by their arms,
+    the head's stopping damper) a hand touches the wall first and the head and torso never
+    do; with both off the head hits the wall first, faster than 2 m/s (the comparison shows
+    that the tasks, not the geometry, keep the head off)."""
+    on, off = _wall_behind(True), _wall_behind(False)
+    assert on["first_contact_body"] in ("r_hand", "l_hand"), on["guard_contact_times_s"]
+    assert on["landing_plan"]["hands"]["r_hand"]["surface"] == "wall/back"
+    assert not on["head_contact"] and not on["torso_contact"]
+    assert on["preimpact_qp_failures"] == 0 and on["qp_failures"] == 0
+    assert off["first_contact_body"] == "head" and off["head_impact_speed_mps"] > 2.0
+    assert on["peak_imu_accel_z_filtered_mps2"] < off["peak_imu_accel_z_filtered_mps2"]
+
+
 # Per fall: (scenario, the hand-to-BIP bound of the first hand to touch (m), the torso
 # error bound at the first hand contact (rad)). The bounds sit 10-30 % above what the
 # code reaches at 1d625f6 (sideways 0.13 m / 0.52 rad, wall 0.27 / 0.01, two obstacles
 # 0.22 / 0.03, backward 0.10 / 0.02; the sideways torso was at 0.72 rad before the sole
 # re-touch rule): where they exceed the issue's targets (0.15 m, 0.3 rad) the target is
-# not met (docs/reproduction.md).
+# not met (docs/reproduction.md). The wall's bound is 0.35 m since the hands approach the
+# wall's plane ahead of the head (0.30 m at that change): they touch it before their
+# shoulders' circle does, so below the BIP on it.
 OTHER_FALLS = [
     ("push_sideways", 0.20, 0.65),
-    ("fall_wall", 0.30, 0.10),
+    ("fall_wall", 0.35, 0.10),
     ("fall_two_obstacles", 0.28, 0.10),
     ("push_backward", 0.15, 0.10),
 ]

@@ -13,9 +13,11 @@ from fall_diagram.tasks import (
     ComRelativePositionTask,
     ComTask,
     JointLimitDamperTask,
+    PlaneClearanceDamperTask,
     PostureTask,
     RelativeDistanceTask,
     Plane,
+    SelectedJointsTask,
     SurfacePositionTask,
     Task,
     TaskTerm,
@@ -332,3 +334,71 @@ def test_joint_limit_damper_stops_joints_before_their_limits(hrp4):
     hrp4.SetVelocities(ctx, v)
     term = task.evaluate(hrp4, ctx)
     assert task.row_weight_vector(term.dim)[row] == 0.0 and term.dim == len(w)
+
+
+def test_plane_clearance_damper_stops_the_head_before_a_wall(hrp4):
+    """The head sphere approaching a wall inside the interaction distance is asked for the
+    deceleration that, held, stops it at the safety distance (simulated in 1 ms steps); the
+    row weighs more the closer it is and 0 when the head moves away or is far; the
+    Jacobian and Jdot v match finite differences."""
+    wall = Plane.from_point_normal([0.3, 0.0, 1.0], [-1.0, 0.0, 0.0])  # ahead, facing us
+    task = PlaneClearanceDamperTask("NECK_P_LINK", [0.02, 0.0, 0.0], wall, radius=0.09,
+                                    interaction_distance=0.4, safety_distance=0.05,
+                                    weight=300.0)
+    check_task_fd(hrp4, task)
+    ctx = hrp4.CreateDefaultContext()
+    q = hrp4.GetPositions(ctx).copy()
+    q[:4] = [1.0, 0.0, 0.0, 0.0]
+    head = hrp4.GetBodyByName("NECK_P_LINK")
+    weights = []
+    for gap in (0.3, 0.15):
+        hrp4.SetPositions(ctx, q)
+        x_head = head.EvalPoseInWorld(ctx).translation()[0] + 0.02
+        q_b = q.copy()
+        q_b[4] += 0.3 - (x_head + 0.09) - gap  # base shifted: the sphere `gap` from the wall
+        hrp4.SetPositions(ctx, q_b)
+        v = np.zeros(hrp4.num_velocities())
+        v[3] = 2.0  # the floating base's x velocity (world): towards the wall
+        hrp4.SetVelocities(ctx, v)
+        term = task.evaluate(hrp4, ctx)
+        assert abs(term.g[0] - gap) < 1e-9 and abs(term.g_dot[0] + 2.0) < 1e-9
+        w = task.row_weight_vector(term.dim)[0]
+        assert 0.0 < w <= 300.0
+        weights.append(w)
+        a = float(task.desired_acceleration(term)[0])
+        g, gd, dt = gap, -2.0, 1e-3
+        while gd < 0:
+            gd += a * dt
+            g += gd * dt
+        assert 0.04 < g < 0.06, (gap, g)
+        hrp4.SetVelocities(ctx, -v)  # moving away: no row
+        term = task.evaluate(hrp4, ctx)
+        assert task.row_weight_vector(term.dim)[0] == 0.0
+        assert task.desired_acceleration(term)[0] == 0.0
+    assert weights[1] > weights[0]
+    hrp4.SetPositions(ctx, q)
+    hrp4.SetVelocities(ctx, np.zeros(hrp4.num_velocities()))
+
+
+def test_selected_joints_task_asks_only_its_joints(hrp4):
+    """The wrapped task's error and rate are unchanged; its Jacobian keeps only the selected
+    columns (the right arm's), so the QP asks only them for the task."""
+    wall = Plane.from_point_normal([0.5, 0.0, 1.0], [-1.0, 0.0, 0.0])
+    inner = RelativeDistanceTask("r_hand", [0, 0, 0], wall, "world", [0.5, 0.0, 1.0], wall)
+    arm = [hrp4.GetJointByName(j).velocity_start()
+           for j in ("R_SHOULDER_P", "R_SHOULDER_R", "R_SHOULDER_Y", "R_ELBOW_P")]
+    task = SelectedJointsTask(inner, arm, weight=30.0, kp=100.0)
+    ctx = hrp4.CreateDefaultContext()
+    rng = np.random.default_rng(3)
+    q, v = random_state(hrp4, rng)
+    hrp4.SetPositions(ctx, q)
+    hrp4.SetVelocities(ctx, v)
+    full, term = inner.evaluate(hrp4, ctx), task.evaluate(hrp4, ctx)
+    np.testing.assert_array_equal(term.g, full.g)
+    np.testing.assert_array_equal(term.g_dot, full.g_dot)
+    np.testing.assert_array_equal(term.J[:, arm], full.J[:, arm])
+    others = np.setdiff1d(np.arange(hrp4.num_velocities()), arm)
+    assert np.all(term.J[:, others] == 0.0) and np.any(full.J[:, others] != 0.0)
+    assert task.dim == 1 and task.weight == 30.0
+    with pytest.raises(ValueError, match="no joints"):
+        SelectedJointsTask(inner, [])

@@ -90,6 +90,18 @@ def test_smoke_campaign_has_a_row_per_run(smoke_local):
     assert drop_row.startswith("| drops | adaptive | ")
     assert "| stiff |" not in gains  # a fixed-gain method has no gain metrics
     assert (smoke_local / "damage_boxplots.png").stat().st_size > 10_000
+    assert "Note:" not in text
+    # a session's note (runs reused from another folder, say) is printed under the header
+    manifest = smoke_local / "manifest.json"
+    original = manifest.read_text()
+    data = json.loads(original)
+    data["sessions"].append({"note": "runs copied from elsewhere"})
+    manifest.write_text(json.dumps(data))
+    try:
+        cli("report", smoke_local)
+        assert "Note: runs copied from elsewhere" in report.read_text().split("## All runs")[0]
+    finally:
+        manifest.write_text(original)
 
 
 def test_a_campaign_run_is_the_same_as_fall_diagram_run(smoke_local, tmp_path):

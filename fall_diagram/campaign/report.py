@@ -251,7 +251,7 @@ def write_report(out: Path, markdown: Path | None = None) -> Path:
             f"{len(df)} runs ({df['fall_id'].nunique()} falls x {len(_methods(df))} methods), "
             f"{int((df['status'] == OK).sum())} ok. Campaign file "
             f"`{manifest.get('campaign_file', '?')}`; engine {manifest.get('engine', '?')} with "
-            f"{manifest.get('workers', '?')} workers; wall time "
+            f"{manifest.get('workers', '?')} workers; wall time of its sessions "
             + (f"{wall / 60:.1f} min" if wall else "?")
             + f"; drake {v.get('drake', '?')}, Python {v.get('python', '?')}, code "
             f"{v.get('code') or '?'}. Made by "
@@ -265,7 +265,13 @@ def write_report(out: Path, markdown: Path | None = None) -> Path:
             "\"stop arrival\": runs in which a joint reached a position limit faster than "
             "0.2 rad/s; contact rates: runs in which the head, or the torso or pelvis, "
             "touched anything (docs/campaigns.md).\n",
-            "## All runs\n", summary_table(df)]
+            ]
+    # a session may carry a note (e.g. runs reused from another folder): shown as given
+    notes = [str(x["note"]) for x in manifest.get("sessions", []) if isinstance(x, dict)
+             and x.get("note")]
+    if notes:
+        text.append("Note: " + " ".join(notes) + "\n")
+    text += ["## All runs\n", summary_table(df)]
     gains = gains_table(df)
     if gains:
         text += ["## Adaptive gains\n",

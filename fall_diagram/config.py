@@ -231,6 +231,12 @@ class ReshapingConfig:
     # Vector orientation task (eqs. 3-5): torso lateral axis _|_ fall direction.
     orientation_weight: float = 100.0
     orientation_kp: float = 100.0
+    # The orientation target's heading at most this far (rad) from the feet's (beyond the
+    # paper, whose falls are front or back): a sideways fall asks for a 90-degree turn,
+    # beyond HRP-4's yaw joints over planted feet (HIP_Y 0.785 + CHEST_Y 0.611 rad), and
+    # drives them into their limits. null (default): the paper's target. 1.0 helps the
+    # sideways push but not the suite (docs/tasks.md: tasks.reachable_orientation_target).
+    orientation_max_yaw: Optional[float] = None
     # Hands' positions in their surfaces' frames, x and y (IV-C.3), towards the BIPs.
     hand_position_weight: float = 30.0
     hand_position_kp: float = 100.0

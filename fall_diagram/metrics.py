@@ -17,6 +17,7 @@ from fall_diagram.layouts import (
 )
 from fall_diagram.support import convex_hull_2d, signed_distance_outside
 from fall_diagram.systems.adaptive_controller import qp_status_metrics
+from fall_diagram.tasks import reachable_orientation_target
 
 # A joint is "at its limit" when closer than this to a position limit (rad): the mechanical
 # stop of the simulation is a stiff constraint that the joint may slightly overrun.
@@ -543,4 +544,11 @@ def _landing_metrics(fall, logs: dict, touched: dict) -> dict:
             target = target if (front is None or front) else -target
             out["torso_orientation_error_at_impact_rad"] = float(
                 np.arccos(np.clip(R[:, 1] @ target, -1.0, 1.0)))
+            # against the nearest target the yaw joints can reach over the feet
+            # (Robot.yaw_reach), and how far beyond that reach the paper's target was
+            reachable, excess = reachable_orientation_target(
+                target, robot.feet_forward_W(ctx), robot.yaw_reach())
+            out["torso_orientation_error_reachable_rad"] = float(
+                np.arccos(np.clip(R[:, 1] @ reachable, -1.0, 1.0)))
+            out["torso_target_beyond_reach_rad"] = float(excess)
     return out

@@ -24,6 +24,7 @@ from fall_diagram.tasks import (
     SelectedJointsTask,
     SurfacePositionTask,
     VectorOrientationTask,
+    reachable_orientation_target,
     vector_orientation_targets,
 )
 
@@ -162,6 +163,8 @@ class Reshaper:
         if front is None and plan:
             front = plan.front
         u_B, u_target = vector_orientation_targets(d_f, R_WT, front)
+        u_target, _ = reachable_orientation_target(
+            u_target, self.robot.feet_forward_W(ctx), self.config.orientation_max_yaw)
         self.orientation.set_targets(u_B, u_target)
         tasks = [self.posture, self.orientation]
         surfaces = {}

@@ -215,6 +215,21 @@ class Robot:
             return self.plant.GetFrameByName(name, self.model_instance)
         return self.body(hrp4_name).body_frame()
 
+    def feet_forward_W(self, ctx) -> np.ndarray:
+        """The mean of the soles' forward (x) axes in the world, at the state in a plant
+        context (the heading from which the yaw joints turn the torso)."""
+        return np.mean([self.frame(s).CalcPoseInWorld(ctx).rotation().matrix()[:, 0]
+                        for s in SOLE_FRAMES], axis=0)
+
+    def yaw_reach(self) -> float:
+        """How far (rad) the torso can turn about the vertical over planted feet: the
+        smaller one-sided range of the two hip yaws plus that of the chest yaw (HRP-4:
+        0.785 + 0.611)."""
+        def one_sided(name):
+            i = self.motor(name)
+            return min(abs(self.lower[i]), abs(self.upper[i]))
+        return min(one_sided("R_HIP_Y"), one_sided("L_HIP_Y")) + one_sided("CHEST_Y")
+
     def motor(self, name: str) -> int:
         try:
             return self.motors.index(name)

@@ -288,6 +288,9 @@ def validate_scenario(s: Scenario, where: str) -> None:
     period = c.reshaping.landing_search_period
     _check(period is None or period > 0, where, "controller.reshaping.landing_search_period",
            "must be > 0 (or null: at every evaluation)")
+    yaw = c.reshaping.orientation_max_yaw
+    _check(yaw is None or 0.0 <= yaw <= math.pi, where,
+           "controller.reshaping.orientation_max_yaw", "must be in [0, pi] rad, or null")
     for field in ("wall_approach_weight", "wall_approach_kp"):
         _check(getattr(c.reshaping, field) >= 0, where, f"controller.reshaping.{field}",
                "must be >= 0")

@@ -308,6 +308,33 @@ def vector_orientation_targets(d_f_W, torso_R_WT, front: Optional[bool] = None,
     return (u_f, t_f) if front else (u_b, t_b)
 
 
+def reachable_orientation_target(u_target_W, feet_forward_W, max_yaw: Optional[float],
+                                 up_W=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, float]:
+    """(u*, excess): a vector-orientation target u* (a horizontal torso lateral axis, as
+    vector_orientation_targets returns) turned about the vertical towards the feet's
+    heading until the torso's implied heading (u* = up x heading) is within max_yaw of
+    the feet's forward axis, and by how much (rad) it was turned (0: reachable as asked).
+
+    The torso can turn only as far as its yaw joints reach over the feet on the ground
+    (HRP-4: HIP_Y 0.785 + CHEST_Y 0.611 rad); a target beyond that drives them into their
+    limits (beyond the paper, whose falls are front or back). max_yaw None: u* as given."""
+    u = _unit(u_target_W, "u_target_W")
+    if max_yaw is None:
+        return u, 0.0
+    up = _unit(up_W, "up_W")
+    heading = np.cross(u, up)  # the torso forward axis whose lateral axis is u
+    f = np.asarray(feet_forward_W, dtype=float) - (np.dot(feet_forward_W, up)) * up
+    if np.linalg.norm(f) < 1e-9 or np.linalg.norm(heading) < 1e-9:
+        return u, 0.0
+    f = f / np.linalg.norm(f)
+    heading = heading / np.linalg.norm(heading)
+    angle = math.atan2(float(np.cross(f, heading) @ up), float(f @ heading))
+    clipped = max(-max_yaw, min(max_yaw, angle))
+    c, s_ = math.cos(clipped), math.sin(clipped)
+    h = c * f + s_ * np.cross(up, f)
+    return np.cross(up, h), abs(angle - clipped)
+
+
 # --------------------------------------------------------------------------------------
 # Surfaces, relative distance (eqs. 6-9), end-effector position in a surface frame
 # --------------------------------------------------------------------------------------

@@ -115,6 +115,18 @@ def test_adaptive_settings_are_checked(tmp_path, controller, expected):
         MakeFallDiagram(load_scenario(path), method="adaptive")
 
 
+@pytest.mark.parametrize("reshaping, field", [
+    ("{orientation_max_yaw: -0.1}", "controller.reshaping.orientation_max_yaw"),
+    ("{wall_approach_weight: -1.0}", "controller.reshaping.wall_approach_weight"),
+    ("{wall_normal_z_max: 0.0}", "controller.reshaping.wall_normal_z_max"),
+    ("{head_clearance_safety_distance: 0.5}", "controller.reshaping.head_clearance_safety"),
+])
+def test_preimpact_settings_are_checked(tmp_path, reshaping, field):
+    path = write(tmp_path, f"s:\n  controller: {{reshaping: {reshaping}}}\n")
+    with pytest.raises(ScenarioError, match=field):
+        load_scenario(path)
+
+
 def test_several_scenarios_need_a_name(tmp_path):
     path = write(tmp_path, "a: {duration: 1.0}\nb: {duration: 2.0}\n")
     with pytest.raises(ScenarioError, match="--scenario"):

@@ -23,6 +23,7 @@ from fall_diagram.tasks import (
     TaskTerm,
     VectorOrientationTask,
     vector_orientation_candidates,
+    reachable_orientation_target,
     vector_orientation_targets,
 )
 
@@ -402,3 +403,29 @@ def test_selected_joints_task_asks_only_its_joints(hrp4):
     assert task.dim == 1 and task.weight == 30.0
     with pytest.raises(ValueError, match="no joints"):
         SelectedJointsTask(inner, [])
+
+
+def test_reachable_orientation_target_turns_a_side_fall_target_towards_the_feet():
+    """A sideways fall's target (torso facing +y, feet facing +x: 90 degrees of yaw) is
+    turned to 1 rad from the feet, and the excess reported; a target within reach, or no
+    limit, is left as it is; a back fall's target is measured from the feet the same way."""
+    up = np.array([0.0, 0.0, 1.0])
+    feet = np.array([1.0, 0.0, 0.05])  # a little tilted: only the heading counts
+    u_side = np.cross(up, [0.0, 1.0, 0.0])  # lateral axis of a torso facing +y
+    u, excess = reachable_orientation_target(u_side, feet, 1.0)
+    heading = np.cross(u, up)
+    assert abs(math.atan2(heading[1], heading[0]) - 1.0) < 1e-12
+    assert abs(excess - (math.pi / 2 - 1.0)) < 1e-12 and abs(np.linalg.norm(u) - 1) < 1e-12
+    u_ok = np.cross(up, [math.cos(0.5), -math.sin(0.5), 0.0])  # 0.5 rad to the right
+    u, excess = reachable_orientation_target(u_ok, feet, 1.0)
+    np.testing.assert_allclose(u, u_ok, atol=1e-12)
+    assert excess == 0.0
+    u, excess = reachable_orientation_target(u_side, feet, None)
+    np.testing.assert_allclose(u, u_side)
+    assert excess == 0.0
+    # facing backwards-left (heading 135 degrees from the feet): turned to 1 rad
+    u_back = np.cross(up, [-1.0, 1.0, 0.0] / np.sqrt(2.0))
+    u, excess = reachable_orientation_target(u_back, feet, 1.0)
+    heading = np.cross(u, up)
+    assert abs(math.atan2(heading[1], heading[0]) - 1.0) < 1e-12
+    assert abs(excess - (0.75 * math.pi - 1.0)) < 1e-12

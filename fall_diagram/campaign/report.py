@@ -18,6 +18,7 @@ import pandas as pd  # noqa: E402
 
 from fall_diagram.campaign import store  # noqa: E402
 from fall_diagram.campaign.runner import OK  # noqa: E402
+from fall_diagram.landing import HANDS  # noqa: E402
 from fall_diagram.scenario import METHODS  # noqa: E402
 
 # (column, label) of the damage metrics summarised by median / p90 / max.
@@ -185,27 +186,44 @@ def _boxplots(df: pd.DataFrame, path: Path) -> Path:
 
 
 def _polar(df: pd.DataFrame, family: str, path: Path) -> Path:
+    """Per push azimuth (the grid's, or 45-degree sectors when they are drawn at random):
+    the median 10 ms IMU peak, and the fractions of runs with a leg or torso stop
+    arrival, with a hand as the first body to touch anything, and with a head contact."""
     rows = df[(df["family"] == family) & (df["status"] == OK)]
-    fig, axes = plt.subplots(1, 2, subplot_kw={"projection": "polar"}, figsize=(10, 4.8))
-    panels = (("peak_imu_accel_z_filtered_mps2", "10 ms IMU peak (m/s²), median", "median"),
-              ("stop_arrivals_legs_torso", "runs with a leg or torso stop arrival (fraction)",
-               "rate"))
-    for ax, (col, title, how) in zip(axes, panels):
+    fig, axes = plt.subplots(2, 2, subplot_kw={"projection": "polar"}, figsize=(10, 9.6))
+    hands = set(HANDS)
+    panels = (
+        (lambda r: pd.to_numeric(_col(r, "peak_imu_accel_z_filtered_mps2"), errors="coerce"),
+         "10 ms IMU peak (m/s²), median", "median"),
+        (lambda r: pd.to_numeric(_col(r, "stop_arrivals_legs_torso"), errors="coerce") > 0,
+         "runs with a leg or torso stop arrival (fraction)", "rate"),
+        (lambda r: _col(r, "first_contact_body").isin(hands),
+         "runs whose first contact is a hand (fraction)", "rate"),
+        (lambda r: _col(r, "head_contact").fillna(False).astype(bool),
+         "runs with a head contact (fraction)", "rate"))
+    az_all = pd.to_numeric(rows["p_push_azimuth_deg"], errors="coerce")
+    sectors = az_all.nunique() > 16  # drawn at random: 45-degree sectors
+    for ax, (value, title, how) in zip(axes.ravel(), panels):
         for method in _methods(rows):
             r = rows[rows["method"] == method]
-            values = pd.to_numeric(_col(r, col), errors="coerce")
+            values = value(r).astype(float)
             az = pd.to_numeric(r["p_push_azimuth_deg"], errors="coerce")
-            g = (values > 0).groupby(az).mean() if how == "rate" else values.groupby(az).median()
+            if sectors:
+                az = (np.round(az / 45.0) * 45.0) % 360.0
+            g = values.groupby(az).mean() if how == "rate" else values.groupby(az).median()
+            g = g.sort_index()
             if g.empty:
                 continue
             theta = np.radians(np.r_[g.index.to_numpy(dtype=float), g.index[0]])
             ax.plot(theta, np.r_[g.to_numpy(dtype=float), g.iloc[0]], "o-", ms=3,
                     color=COLORS.get(method), label=method)
+        if how == "rate":
+            ax.set_ylim(0.0, 1.05)
         ax.set_theta_zero_location("N")  # the robot's front up, its left to the left
         ax.set_title(title, fontsize=10)
-    axes[0].legend(loc="lower left", bbox_to_anchor=(-0.25, -0.15), fontsize=8)
-    fig.suptitle(f"{family}: against the push direction (0° = front, 90° = the robot's left)",
-                 fontsize=10)
+    axes[0, 0].legend(loc="lower left", bbox_to_anchor=(-0.25, -0.15), fontsize=8)
+    fig.suptitle(f"{family}: against the push direction (0° = front, 90° = the robot's left"
+                 + ("; 45° sectors" if sectors else "") + ")", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -41,7 +41,7 @@ DEFAULT_VARIANTS = [
     ("no joint-limit damper", [OFF["damper"]]),
     ("no gain-rate term", [OFF["rate"]]),
     ("none of the three", list(OFF.values())),
-    ("damper on the selected joints", ["controller.adaptive.limit_damper_joints=selected"]),
+    ("damper on all joints", ["controller.adaptive.limit_damper_joints=all"]),
 ]
 
 

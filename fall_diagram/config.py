@@ -542,10 +542,11 @@ class AdaptiveConfig:
     limit_interaction_distance: float = 0.35
     limit_safety_distance: float = 0.05
     # Which joints the damper acts on: "all" actuated joints, or the "selected" ones (the
-    # gain QP's S; the others' torques are free in its model, so their rows only shape
-    # the predicted motion and condition the QP worse: DAQP iterates half as much in the
-    # forward push; docs/performance.md).
-    limit_damper_joints: str = "all"
+    # gain QP's S; the default since 486761d: the others' torques are free in its model,
+    # so their rows only shape the predicted motion and condition the QP worse: DAQP
+    # iterates half as much in the forward push, docs/performance.md; over the fall suite
+    # docs/reproduction.md, "Gain ablations").
+    limit_damper_joints: str = "selected"
     # The adaptive-gains QP (paper eqs. 10-15, docs/gain_qp.md); it runs at
     # controller.control_period. Beyond the paper, on by default (docs/method.md, "The
     # torque over the hold, and no servo-off joint"; ablation: benchmarks/campaigns/

@@ -168,12 +168,13 @@ class Reshaper:
         self.orientation.set_targets(u_B, u_target)
         tasks = [self.posture, self.orientation]
         surfaces = {}
+        wall = None  # the plane of the first wall a hand plans to land on
         if plan:
             for hand_plan in plan.hands.values():
                 if not hand_plan.found:
                     continue
                 s = Plane.from_point_normal(
-                    hand_plan.bip_W, self._surface_normal(plan, hand_plan))
+                    hand_plan.bip_W, self._surface_normal(hand_plan))
                 task = self.hand_tasks[hand_plan.hand]
                 task.set_target(surface=s)
                 task.set_target_point_W(hand_plan.bip_W)
@@ -182,32 +183,28 @@ class Reshaper:
                 clearance = self._clearance_task(ctx, hand_plan, s)
                 if clearance is not None:
                     tasks.append(clearance)
-                approach = self._wall_approach_task(hand_plan, s)
-                if approach is not None:
-                    tasks.append(approach)
+                if self._is_wall(hand_plan):
+                    wall = s if wall is None else wall
+                    if self.config.wall_approach_weight > 0:
+                        approach = self.wall_approach_tasks[hand_plan.hand]
+                        approach.inner.set_surfaces(s, s)
+                        approach.inner.p2_B = np.asarray(hand_plan.bip_W, dtype=float)
+                        tasks.append(approach)
             if len(surfaces) == 2:
                 self.distance.set_surfaces(surfaces["r_hand"], surfaces["l_hand"])
                 tasks.append(self.distance)
-            tasks += self._head_clearance_tasks(plan)
+            if wall is not None and self.config.head_clearance_weight > 0:
+                # the head's stopping dampers against that wall (a fall heads for one)
+                for damper in self.head_dampers:
+                    damper.set_surface(wall)
+                tasks += self.head_dampers
         return tasks
 
-    def _head_clearance_tasks(self, plan) -> list:
-        """The head's stopping dampers against the wall a hand plans to land on (the
-        first such wall: a fall heads for one)."""
-        c = self.config
-        if c.head_clearance_weight <= 0 or not self.head_dampers:
-            return []
-        for hand_plan in plan.hands.values():
-            if not hand_plan.found:
-                continue
-            surface = self.surfaces[hand_plan.surface_index]
-            n = np.asarray(surface.normal_W, dtype=float)
-            if abs(n[2]) < c.wall_normal_z_max:
-                plane = Plane.from_point_normal(hand_plan.bip_W, n)
-                for task in self.head_dampers:
-                    task.set_surface(plane)
-                return list(self.head_dampers)
-        return []
+    def _is_wall(self, hand_plan) -> bool:
+        """Whether a hand's landing surface is a wall (far from horizontal: the hand's
+        approach by its arm and the head's dampers apply, docs/tasks.md)."""
+        n = self._surface_normal(hand_plan)
+        return abs(n[2]) < self.config.wall_normal_z_max
 
     def _clearance_task(self, ctx, hand_plan, s):
         """The hand's clearance task while it is not yet over its raised surface."""
@@ -226,19 +223,7 @@ class Reshaper:
         task.target = self.config.raised_surface_clearance
         return task
 
-    def _wall_approach_task(self, hand_plan, s):
-        """The hand's approach to a wall's plane (a landing surface far from horizontal),
-        by its arm's joints; None for other surfaces or when its weight is 0."""
-        c = self.config
-        n = np.asarray(self.surfaces[hand_plan.surface_index].normal_W, dtype=float)
-        if c.wall_approach_weight <= 0 or abs(n[2]) >= c.wall_normal_z_max:
-            return None
-        task = self.wall_approach_tasks[hand_plan.hand]
-        task.inner.set_surfaces(s, s)
-        task.inner.p2_B = np.asarray(hand_plan.bip_W, dtype=float)  # a point on the plane
-        return task
-
-    def _surface_normal(self, plan, hand_plan) -> np.ndarray:
+    def _surface_normal(self, hand_plan) -> np.ndarray:
         return np.asarray(self.surfaces[hand_plan.surface_index].normal_W, dtype=float)
 
     def touching_points(self, ctx, soles_touching: list[int]) -> list[ContactPoint]:

@@ -634,7 +634,36 @@ class PostureTask(Task):
                         g_dot=v[self.iv])
 
 
-class JointLimitDamperTask(Task):
+class _StoppingDamperTask(Task):
+    """What the stopping dampers share (JointLimitDamperTask, PlaneClearanceDamperTask):
+    the interaction, safety and minimum distances, and rows whose desired acceleration
+    and per-row weights are set by evaluate() (self._desired, self._w) instead of the
+    set-point law."""
+
+    def __init__(self, interaction_distance: float, safety_distance: float,
+                 min_distance: float, **kw):
+        super().__init__(**kw)
+        self.interaction_distance = float(interaction_distance)
+        self.safety_distance = float(safety_distance)
+        self.min_distance = float(min_distance)
+        if not (0.0 <= self.safety_distance < self.interaction_distance):
+            raise ValueError(f"task {self.name}: need 0 <= safety_distance < "
+                             "interaction_distance")
+        if not self.min_distance > 0:
+            raise ValueError(f"task {self.name}: min_distance must be > 0")
+        self._desired = None
+        self._w = None
+
+    def desired_acceleration(self, term: TaskTerm) -> np.ndarray:
+        return self._desired
+
+    def row_weight_vector(self, dim: Optional[int] = None) -> np.ndarray:
+        if self._w is None:
+            raise RuntimeError(f"task {self.name}: evaluate() before row_weight_vector()")
+        return self.weight * self._w
+
+
+class JointLimitDamperTask(_StoppingDamperTask):
     """Joints heading for a position limit decelerate so as to stop before it (beyond the
     paper, whose section V note rules out hard joint-limit constraints after an impact).
 
@@ -653,19 +682,9 @@ class JointLimitDamperTask(Task):
 
     def __init__(self, interaction_distance: float = 0.2, safety_distance: float = 0.05,
                  min_distance: float = 0.005, **kw):
-        super().__init__(**kw)
+        super().__init__(interaction_distance, safety_distance, min_distance, **kw)
         self.velocity_indices = None  # set_joints(): the rows that may weigh; None: all
-        self.interaction_distance = float(interaction_distance)
-        self.safety_distance = float(safety_distance)
-        self.min_distance = float(min_distance)
-        if not (0.0 <= self.safety_distance < self.interaction_distance):
-            raise ValueError(f"task {self.name}: need 0 <= safety_distance < "
-                             "interaction_distance")
-        if not self.min_distance > 0:
-            raise ValueError(f"task {self.name}: min_distance must be > 0")
         self._plant = None
-        self._desired = None
-        self._w = None
 
     @property
     def dim(self) -> int:
@@ -705,16 +724,7 @@ class JointLimitDamperTask(Task):
         self._desired[self._w == 0] = 0.0
         return TaskTerm(g=q.copy(), J=self._J, Jdot_v=self._zero, g_dot=v)
 
-    def desired_acceleration(self, term: TaskTerm) -> np.ndarray:
-        return self._desired
-
-    def row_weight_vector(self, dim: Optional[int] = None) -> np.ndarray:
-        if self._w is None:
-            raise RuntimeError(f"task {self.name}: evaluate() before row_weight_vector()")
-        return self.weight * self._w
-
-
-class PlaneClearanceDamperTask(Task):
+class PlaneClearanceDamperTask(_StoppingDamperTask):
     """A body sphere heading for a plane decelerates so as to stop before it (beyond the
     paper: keeps the head off a wall the robot falls against).
 
@@ -731,21 +741,11 @@ class PlaneClearanceDamperTask(Task):
     def __init__(self, frame, p_B, surface, radius: float = 0.0,
                  interaction_distance: float = 0.4, safety_distance: float = 0.05,
                  min_distance: float = 0.005, **kw):
-        super().__init__(**kw)
+        super().__init__(interaction_distance, safety_distance, min_distance, **kw)
         self.frame = _FrameRef(frame)
         self.p_B = _vec3(p_B, "p_B")
         self.surface = Plane.coerce(surface)
         self.radius = float(radius)
-        self.interaction_distance = float(interaction_distance)
-        self.safety_distance = float(safety_distance)
-        self.min_distance = float(min_distance)
-        if not (0.0 <= self.safety_distance < self.interaction_distance):
-            raise ValueError(f"task {self.name}: need 0 <= safety_distance < "
-                             "interaction_distance")
-        if not self.min_distance > 0:
-            raise ValueError(f"task {self.name}: min_distance must be > 0")
-        self._desired = None
-        self._w = None
 
     @property
     def dim(self) -> int:
@@ -771,14 +771,6 @@ class PlaneClearanceDamperTask(Task):
                                   if closeness > 0 else 0.0])
         return TaskTerm(g=np.array([g]), J=J, Jdot_v=np.array([float(n @ a_vp.reshape(3))]),
                         g_dot=np.array([g_dot]))
-
-    def desired_acceleration(self, term: TaskTerm) -> np.ndarray:
-        return self._desired
-
-    def row_weight_vector(self, dim: Optional[int] = None) -> np.ndarray:
-        if self._w is None:
-            raise RuntimeError(f"task {self.name}: evaluate() before row_weight_vector()")
-        return self.weight * self._w
 
 
 class ComTask(Task):

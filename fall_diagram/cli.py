@@ -140,7 +140,10 @@ def _summary(m: dict) -> str:
         if "preimpact_qp_ticks" in m:
             lines.append(f"  pre-impact QP: {m['preimpact_qp_ticks']} ticks, "
                          f"{m['preimpact_qp_failures']} failures, "
-                         f"{m['preimpact_qp_limits_relaxed']} with limits relaxed")
+                         f"{m['preimpact_qp_limits_relaxed']} with limits relaxed "
+                         f"({m.get('preimpact_qp_ticks_to_landing')} and "
+                         f"{m.get('preimpact_qp_limits_relaxed_to_landing')} up to the "
+                         f"landing at {_f(m.get('landing_time_s'))} s)")
     elif m.get("fall_detected") is False:
         lines.append("  no fall detected")
     if "qp_failures" in m:

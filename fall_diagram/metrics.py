@@ -175,6 +175,8 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     m["impact_spread_s"] = (float(max(touched.values()) - min(touched.values()))
                             if touched else None)
     m.update(_outcome_metrics(fall, logs, m, touched))
+    if "preimpact_status" in logs and len(logs["preimpact_status"]):
+        m.update(_preimpact_until_landing(logs, m))
     m["landed_standing"] = landed_standing(m)
     # The stance's keys are in every run's metrics (a campaign's table has one set of
     # columns): no stance controller, or none that started, is None / 0.
@@ -486,6 +488,24 @@ def _outcome_metrics(fall, logs: dict, m: dict, touched: dict) -> dict:
     out["first_contact_body"] = first_contact
     out["first_contact_time_s"] = everything[first_contact] if first_contact else None
     return out
+
+
+def _preimpact_until_landing(logs: dict, m: dict) -> dict:
+    """The pre-impact QP's ticks and relaxed ticks up to the landing: the first contact of
+    a body other than a sole (hands, knees, trunk, head, anything else; a sole re-touching
+    the floor does not end the fall). After it the QP still runs for the chains that have
+    not touched, but with a model that has none of the new contacts."""
+    times = [ti for n, ti in {**m["impact_times_s"], **m["guard_contact_times_s"]}.items()
+             if not n.endswith("sole")]
+    t_land = min(times) if times else None
+    status = logs["preimpact_status"]
+    t = logs.get("t_preimpact_status", logs["t"])
+    k = len(status) - 1 if t_land is None else int(np.searchsorted(t, t_land) - 1)
+    row = status[max(k, 0)]
+    return {"landing_time_s": t_land,
+            "preimpact_qp_ticks_to_landing": int(PREIMPACT_STATUS.get(row, "ticks")),
+            "preimpact_qp_limits_relaxed_to_landing":
+                int(PREIMPACT_STATUS.get(row, "limits_relaxed"))}
 
 
 def _landing_metrics(fall, logs: dict, touched: dict) -> dict:

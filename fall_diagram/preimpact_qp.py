@@ -259,24 +259,31 @@ class PreImpactQp:
         return sol
 
     def solve(self, plant_context, contact_points=(), tasks: Optional[Sequence[Task]] = None,
-              self_collision_pairs=None, query_object=None) -> PreImpactSolution:
+              self_collision_pairs=None, query_object=None,
+              released_velocities: Optional[Sequence[int]] = None) -> PreImpactSolution:
         """One control tick at the state stored in plant_context.
 
         contact_points: sequence of ContactPoint (may be empty). tasks: the set-point tasks
         (None: the constructor's list); inactive or zero-weight tasks are skipped.
         self_collision_pairs: [(GeometryId, GeometryId)] of robot geometries (see
         geometry_pairs_by_name), needs query_object, a QueryObject evaluated at the same
-        configuration as plant_context. Never raises.
+        configuration as plant_context. released_velocities: plant velocity indices of
+        joints that another controller drives now (the chains in their post-impact
+        stage): their position and velocity bounds are off, and so is the damper of
+        every pair whose distance they change (a nonzero entry of its Jacobian row); only
+        the acceleration box and the torque limits stay on them. Never raises.
         """
         t0 = time.perf_counter()
         self.num_ticks += 1
         try:
+            released = (np.zeros(0, dtype=int) if released_velocities is None
+                        else np.asarray(released_velocities, dtype=int).reshape(-1))
             return self._solve(plant_context, contact_points, tasks, self_collision_pairs,
-                               query_object, t0)
+                               query_object, t0, released)
         except Exception as exc:  # noqa: BLE001 - the caller keeps its last command
             return self._fail(f"exception: {type(exc).__name__}: {exc}", t0)
 
-    def _solve(self, ctx, contact_points, tasks, pairs, query_object, t0):
+    def _solve(self, ctx, contact_points, tasks, pairs, query_object, t0, released):
         cfg = self.config
         plant = self.plant
         try:
@@ -325,10 +332,14 @@ class PreImpactQp:
         self._costs(prog, terms, H, C, JtG)
         self._dynamics_rows(prog, H, C, JtG)
         self._contact_rows(prog, Ac, bc, v)
-        qlo, qhi = self._acceleration_bounds(prog, q, v)
+        qlo, qhi = self._acceleration_bounds(prog, q, v, released)
         dists = None
         if pairs:
             A_sc, lo_sc, dists = self.dampers.update(ctx, query_object, pairs, v, prog.xi)
+            if len(released):
+                moved = np.any(A_sc[:, released] != 0.0, axis=1)
+                A_sc[moved] = 0.0
+                lo_sc[moved] = -np.inf
             rows = prog.ineq("pairs")
             prog.A[rows] = 0.0
             prog.A[rows, prog.var("qdd")] = A_sc
@@ -403,9 +414,10 @@ class PreImpactQp:
             prog.lb[rows] = (-vbar - vc) / dT - bc
             prog.ub[rows] = (vbar - vc) / dT - bc
 
-    def _acceleration_bounds(self, prog, q, v):
+    def _acceleration_bounds(self, prog, q, v, released=()):
         """Joint position / velocity limits and the acceleration box as bounds on qdd
-        (the box wins over a joint-limit bound beyond it)."""
+        (the box wins over a joint-limit bound beyond it); the released velocities get
+        the box only."""
         cfg = self.config
         qlo = np.full(self.nv, -np.inf)
         qhi = np.full(self.nv, np.inf)
@@ -414,6 +426,10 @@ class PreImpactQp:
             qhi[:] = cfg.qdd_bound
         jlo, jhi = self.limits.bounds(q, v)
         vi = self.limits.v_index
+        if len(released):
+            off = np.isin(vi, released)
+            jlo[off] = -np.inf
+            jhi[off] = np.inf
         box_lo, box_hi = qlo[vi], qhi[vi]
         qlo[vi] = np.clip(jlo, box_lo, box_hi)
         qhi[vi] = np.clip(jhi, box_lo, box_hi)

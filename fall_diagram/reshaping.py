@@ -232,8 +232,12 @@ class Reshaper:
                                     self.floor_height)
 
     def step(self, kinematics, d_f: np.ndarray, plan, soles_touching: list[int],
-             query_object=None):
+             query_object=None, released_motors=()):
         """(q_ref, v_ref) per motor for this tick, and the QP solution.
+
+        released_motors: the motors of the chains in their post-impact stage (their
+        references come from elsewhere): the QP drops their joint limits and the
+        self-collision dampers they move (``PreImpactQp.solve``).
 
         The references make the stiff PD give the QP's torque tau* at the tick:
         v_ref = v + qdd T (the velocity one control period ahead) and
@@ -244,7 +248,8 @@ class Reshaper:
         tasks = self.tasks_for(ctx, d_f, plan)
         points = self.touching_points(ctx, soles_touching)
         pairs = self.pairs if query_object is not None else None
-        sol = self.qp.solve(ctx, points, tasks, pairs, query_object)
+        released = robot.v_index[np.asarray(released_motors, dtype=int)]
+        sol = self.qp.solve(ctx, points, tasks, pairs, query_object, released)
         q = robot.joint_positions(kinematics.x)
         v = robot.joint_velocities(kinematics.x)
         if not sol.success:

@@ -58,6 +58,19 @@ def test_no_qp_failure_and_torques_within_limits():
     assert np.max(ratio) <= 1.0 + 1e-6
 
 
+def test_ticks_up_to_the_landing_are_counted_from_the_detection():
+    """landing_time_s is the first hand contact (the soles re-touching do not count), and
+    the pre-impact ticks up to it are one per control period from the detection on."""
+    r = forward_push()
+    m = r.metrics
+    hands = [t for b, t in m["impact_times_s"].items() if b.endswith("hand")]
+    assert m["landing_time_s"] == pytest.approx(min(hands))
+    period = r.fall.scenario.controller.control_period
+    expected = (m["landing_time_s"] - m["detection_time_s"]) / period
+    assert abs(m["preimpact_qp_ticks_to_landing"] - expected) <= 2
+    assert m["preimpact_qp_ticks"] > m["preimpact_qp_ticks_to_landing"]
+
+
 def _hands_at_first_hand_impact(r):
     times = {h: t for h, t in r.metrics["impact_times_s"].items() if h.endswith("hand")}
     if not times:

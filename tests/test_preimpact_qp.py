@@ -408,6 +408,13 @@ def test_relaxed_limits_fallback(plant):
     # the next tick tries the hard limits first again
     ok = soft.solve(ctx, pts, tasks=[])
     assert ok.limits_relaxed == (not hard.solve(ctx, pts, tasks=[]).success)
+    # a released elbow (its chain in the post-impact stage) has no limit to keep: the hard
+    # QP is feasible; releasing the other elbow does not help
+    elbow = [plant.GetJointByName(n).velocity_start() for n in ("R_ELBOW_P", "L_ELBOW_P")]
+    assert not hard.solve(ctx, pts, released_velocities=[elbow[1]]).success
+    freed = hard.solve(ctx, pts, released_velocities=[elbow[0]])
+    assert freed.success and not freed.limits_relaxed, freed.status
+    assert np.all(np.abs(freed.tau) <= 0.02 * plant.GetEffortUpperLimits() * (1 + 1e-6))
 
 
 def test_velocity_contact_mode(plant, falling):
@@ -558,6 +565,15 @@ def test_self_collision_damper(scene):
     assert without.success
     assert next_ddot(without) < bound - 1e-3  # the damper was needed
     assert qp.num_builds == 2  # pairs change the structure
+    # released right-arm joints (that chain touched): the pair's damper, which they move,
+    # is off; released left-arm joints leave it on
+    left = [plant.GetJointByName("L" + n[1:]).velocity_start() for n in ARM_JOINTS]
+    kept = qp.solve(ctx, contact_points(), tasks, self_collision_pairs=pairs,
+                    query_object=qo, released_velocities=left)
+    assert kept.success and next_ddot(kept) >= bound - 1e-6
+    dropped = qp.solve(ctx, contact_points(), tasks, self_collision_pairs=pairs,
+                       query_object=qo, released_velocities=iv)
+    assert dropped.success and next_ddot(dropped) < bound - 1e-3
     # automatic damping: feasible at entry, too
     auto = make_pre_qp(plant, PreImpactQpConfig()).solve(
         ctx, contact_points(), tasks, self_collision_pairs=pairs, query_object=qo)

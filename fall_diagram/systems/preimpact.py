@@ -41,9 +41,11 @@ class PreImpactController(TickedController):
     tick (``Reshaper.step``). A failed tick holds the last references and counts in
     ``preimpact_status`` (``layouts.PREIMPACT_STATUS``). The post-impact stage decides,
     chain by chain, where these references apply (``CommandSelector``): a chain that has
-    touched holds its frozen posture instead. It ticks with the gain controllers (every
-    control period, and at the first plant step after a new impact), reading the inputs
-    of the same instant; the two stages share no tick and no state (docs/method.md).
+    touched holds its frozen posture instead, and the QP drops that chain's joint limits
+    and the self-collision dampers its joints move (they are not this stage's to keep).
+    It ticks with the gain controllers (every control period, and at the first plant step
+    after a new impact), reading the inputs of the same instant; the two stages share no
+    tick and no state (docs/method.md).
     """
 
     def __init__(self, robot: Robot, reshaper: Reshaper, q_init: np.ndarray, period: float,
@@ -86,8 +88,10 @@ class PreImpactController(TickedController):
         result, sol = None, None
         if kinematics.finite:
             try:
+                released = self.robot.chain_motors_of_bodies(
+                    list(np.flatnonzero(impact_times >= 0)))
                 result, sol = self.reshaper.step(kinematics, FALL_STATE.get(fall, "d_f"), plan,
-                                                 soles, query)
+                                                 soles, query, released)
             except Exception:  # noqa: BLE001 - a failed tick must never stop the fall
                 result, sol = None, None
         status = context.get_discrete_state(self._status_index).get_value()

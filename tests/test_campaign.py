@@ -300,3 +300,34 @@ def test_sweep_set_and_methods_change_every_family():
     assert changed.overrides["set"]["controller.adaptive.torque_guard"] is None
     with pytest.raises(CampaignError, match="limit_dampr_weight"):
         load_campaign(suite, set_values={"controller.adaptive.limit_dampr_weight": 0.0})
+
+
+def test_preimpact_table_counts_first_contacts_and_relaxed_ticks():
+    """The report's pre-impact table from rows with known values: runs without a
+    pre-impact stage are left out, the BIP distance is the nearer hand's, the torso error
+    counts only the falls whose target is within reach, relaxed ticks are summed."""
+    from fall_diagram.campaign.report import preimpact_table
+
+    rows = [
+        dict(first_contact_body="r_hand", head_contact=False, bip_r=0.10, bip_l=0.30,
+             beyond=0.0, err=0.2, relaxed=1, ticks=100, relaxed_l=0, ticks_l=20),
+        dict(first_contact_body="torso", head_contact=True, bip_r=None, bip_l=0.50,
+             beyond=0.3, err=1.0, relaxed=9, ticks=100, relaxed_l=1, ticks_l=30),
+        dict(first_contact_body="l_hand", head_contact=False, bip_r=0.20, bip_l=0.05,
+             beyond=0.0, err=0.4, relaxed=0, ticks=0, relaxed_l=0, ticks_l=0),  # no stage
+    ]
+    df = pd.DataFrame([{
+        "status": OK, "family": "walls", "method": "adaptive",
+        "first_contact_body": r["first_contact_body"], "head_contact": r["head_contact"],
+        "first_hand_contact_to_bip_m.r_hand": r["bip_r"],
+        "first_hand_contact_to_bip_m.l_hand": r["bip_l"],
+        "torso_target_beyond_reach_rad": r["beyond"],
+        "torso_orientation_error_at_impact_rad": r["err"], "preimpact_qp_failures": 0,
+        "preimpact_qp_limits_relaxed": r["relaxed"], "preimpact_qp_ticks": r["ticks"],
+        "preimpact_qp_limits_relaxed_to_landing": r["relaxed_l"],
+        "preimpact_qp_ticks_to_landing": r["ticks_l"]} for r in rows])
+    line = preimpact_table(df).strip().splitlines()[-1]
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells == ["walls", "adaptive", "2", "1/2 (50 %)", "1/2 (50 %)", "1/2 (50 %)",
+                     "0.30", "0.20 (1)", "0/2 (0 %)", "10/200 (5.0 %)", "1/50 (2.0 %)"]
+    assert preimpact_table(df.iloc[2:]) == ""

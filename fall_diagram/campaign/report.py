@@ -134,6 +134,53 @@ def gains_table(df: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _num_col(df: pd.DataFrame, name: str) -> pd.Series:
+    return pd.to_numeric(_col(df, name), errors="coerce")
+
+
+def preimpact_table(df: pd.DataFrame) -> str:
+    """The pre-impact stage per family and method, over the finished runs in which its QP
+    ran: who touched first (a hand; the torso or pelvis), head contact, the median
+    distance of the first hand's contact to its BIP, the median torso orientation error
+    at the first hand contact over the falls whose target the yaw joints can reach, QP
+    failures, and the ticks solved with the limits relaxed, over the whole run and up to
+    the landing (docs/campaigns.md). Empty when no run has a pre-impact stage."""
+    ok = df[(df["status"] == OK) & (_num_col(df, "preimpact_qp_ticks") > 0)] \
+        if "preimpact_qp_ticks" in df else df.iloc[0:0]
+    if ok.empty:
+        return ""
+    header = ["family", "method", "falls", "hands first", "torso or pelvis first",
+              "head contact", "first hand to BIP (m, median)",
+              "torso error, reachable (rad, median; falls)", "runs with QP failures",
+              "relaxed ticks (whole run)", "relaxed ticks (to the landing)"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    hands = [c for c in ("first_hand_contact_to_bip_m.r_hand",
+                         "first_hand_contact_to_bip_m.l_hand") if c in ok]
+    for (family, method), rows in ok.groupby(["family", "method"], sort=False):
+        first = _col(rows, "first_contact_body").astype(str)
+        bip = (rows[hands].apply(pd.to_numeric, errors="coerce").min(axis=1)
+               if hands else pd.Series(dtype=float))
+        reach = _num_col(rows, "torso_target_beyond_reach_rad") <= 1e-6
+        err = _num_col(rows, "torso_orientation_error_at_impact_rad")[reach].dropna()
+
+        def share(num, den):
+            n, d = _num_col(rows, num).sum(), _num_col(rows, den).sum()
+            return f"{int(n)}/{int(d)} ({100.0 * n / d:.1f} %)" if d > 0 else "–"
+
+        cells = [str(family), str(method), str(len(rows)),
+                 _rate(first.str.endswith("hand")),
+                 _rate(first.isin(["torso", "pelvis"])),
+                 _rate(_col(rows, "head_contact").fillna(False).astype(bool)),
+                 _num(bip.median(), 2) if bip.notna().any() else "–",
+                 f"{_num(err.median(), 2)} ({len(err)})" if len(err) else "–",
+                 _rate(_num_col(rows, "preimpact_qp_failures").fillna(0) > 0),
+                 share("preimpact_qp_limits_relaxed", "preimpact_qp_ticks"),
+                 share("preimpact_qp_limits_relaxed_to_landing",
+                       "preimpact_qp_ticks_to_landing")]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _ordered(df: pd.DataFrame) -> pd.DataFrame:
     order = {m: i for i, m in enumerate(_methods(df))}
     return df.sort_values("method", key=lambda s: s.map(order), kind="stable")
@@ -296,6 +343,15 @@ def write_report(out: Path, markdown: Path | None = None) -> Path:
                  "The gain QP's selected joints after their impact, before rest (docs/"
                  "campaigns.md): the torque promise at every plant step, gain reversals, "
                  "gains at a bound, servo-off joint-ticks, torque-guard ticks.\n", gains]
+    pre = preimpact_table(df)
+    if pre:
+        text += ["## The pre-impact stage\n",
+                 "Falls with a pre-impact stage (docs/tasks.md): the first contact, head "
+                 "contact, the first hand's contact against its BIP (in its surface's "
+                 "plane), the torso's error at the first hand contact where the yaw joints "
+                 "can reach its target, and the pre-impact QP's relaxed ticks over the run "
+                 "and up to the landing (the first contact of a body other than a sole).\n",
+                 pre]
     plots = [_boxplots(df, plot_dir / "damage_boxplots.png")]
     for family, rows in df.groupby("family", sort=False):
         text += [f"## Family `{family}`\n", summary_table(rows)]

@@ -268,6 +268,8 @@ class ReshapingConfig:
     head_clearance_weight: float = 300.0
     head_clearance_interaction_distance: float = 0.4
     head_clearance_safety_distance: float = 0.05
+    # The same dampers against the floor's plane, in every fall (not only at walls).
+    head_clearance_floor: bool = True
     # Posture task: bend the knees (lower the CoM, avoid the singular straight-leg falls of
     # the paper's ref. [1]); other joints towards their initial posture.
     posture_weight: float = 1.0

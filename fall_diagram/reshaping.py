@@ -129,6 +129,16 @@ class Reshaper:
                 safety_distance=c.head_clearance_safety_distance,
                 name=f"head_wall_clearance_{i}", weight=c.head_clearance_weight)
             for i, sphere in enumerate(robot.contact_spheres.get("head", []))]
+        self.head_floor_dampers = [
+            PlaneClearanceDamperTask(
+                head, sphere.p_BS,
+                Plane.from_point_normal([0.0, 0.0, self.floor_height], [0.0, 0.0, 1.0]),
+                radius=sphere.radius,
+                interaction_distance=c.head_clearance_interaction_distance,
+                safety_distance=c.head_clearance_safety_distance,
+                name=f"head_floor_clearance_{i}", weight=c.head_clearance_weight)
+            for i, sphere in enumerate(robot.contact_spheres.get("head", []))] \
+            if c.head_clearance_floor else []
         self.distance = RelativeDistanceTask(
             robot.frame("r_hand"), [0.0, 0.0, 0.0], floor,
             robot.frame("l_hand"), [0.0, 0.0, 0.0], floor, name="hands_relative_distance",
@@ -198,6 +208,8 @@ class Reshaper:
                 for damper in self.head_dampers:
                     damper.set_surface(wall)
                 tasks += self.head_dampers
+        if self.config.head_clearance_weight > 0:
+            tasks += self.head_floor_dampers
         return tasks
 
     def _is_wall(self, hand_plan) -> bool:

@@ -85,7 +85,11 @@ def test_smoke_campaign_has_a_row_per_run(smoke_local):
     text = report.read_text()
     assert "## Family `pushes`" in text and "| adaptive |" in text
     # the adaptive runs' gain metrics, one row per family with gains: the drop's row
-    gains = text.split("## Adaptive gains")[1].split("## Family")[0]
+    gains = text.split("## Adaptive gains")[1].split("## The pre-impact stage")[0]
+    # the falls with a pre-impact stage, per family and method: the push's and the wall's
+    pre = text.split("## The pre-impact stage")[1].split("## Family")[0]
+    assert "| pushes | stiff |" in pre and "| walls | adaptive |" in pre
+    assert "| drops |" not in pre
     drop_row = next(line for line in gains.splitlines() if line.startswith("| drops |"))
     assert drop_row.startswith("| drops | adaptive | ")
     assert "| stiff |" not in gains  # a fixed-gain method has no gain metrics

@@ -60,19 +60,18 @@ class PdActuator(LeafSystem):
         self._kp_port = self.DeclareVectorInputPort("kp", nu)
         self._kd_port = self.DeclareVectorInputPort("kd", nu)
         self.DeclareVectorOutputPort("actuation", nu, self._calc_actuation)
-        self.DeclareVectorOutputPort("tau_unclipped", nu, self._calc_tau_unclipped)
+        # cached: actuation reads it (one PD evaluation per step for both outputs)
+        self._tau_port = self.DeclareVectorOutputPort("tau_unclipped", nu,
+                                                      self._calc_tau_unclipped)
 
-    def _calc_unclipped(self, context) -> np.ndarray:
+    def _calc_tau_unclipped(self, context, output) -> None:
         x = self._state_port.Eval(context)
         e = self._q_ref_port.Eval(context) - x[self._q_index]
         edot = self._v_ref_port.Eval(context) - x[self._v_state_index]
-        return self._kp_port.Eval(context) * e + self._kd_port.Eval(context) * edot
-
-    def _calc_tau_unclipped(self, context, output) -> None:
-        output.SetFromVector(self._calc_unclipped(context))
+        output.SetFromVector(self._kp_port.Eval(context) * e + self._kd_port.Eval(context) * edot)
 
     def _calc_actuation(self, context, output) -> None:
-        tau = np.clip(self._calc_unclipped(context), -self._effort_limit, self._effort_limit)
+        tau = np.clip(self._tau_port.Eval(context), -self._effort_limit, self._effort_limit)
         u = np.empty_like(tau)
         u[self._actuator_index] = tau
         output.SetFromVector(u)

@@ -281,6 +281,11 @@ class ReshapingConfig:
     # search costs about 2 ms a call; a BIP moves by a median of 4-11 mm in 20 ms of a
     # fall (docs/method.md).
     landing_search_period: Optional[float] = 0.02
+    # true: the plan stops changing at the landing (the first contact of a body other
+    # than a sole, seen at a search; needs a landing_search_period), and the hands that
+    # have not touched keep the BIPs of that moment. Measured worse over the suite (more
+    # head contacts: docs/method.md), so off: the search runs to the end of the run.
+    landing_plan_fixed_at_landing: bool = False
     # Self-collision avoidance: velocity dampers on the signed distances of these robot
     # collision-geometry pairs (names as in the model, "<link>_<tag>"), from SceneGraph.
     self_collision_pairs: list[list[str]] = dc.field(default_factory=lambda: [

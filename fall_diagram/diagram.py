@@ -484,9 +484,15 @@ def MakeFallDiagram(
             plant, surfaces, load_arm_workspace(), front=c.reshaping.front,
             model_instance=model_instance, ground_height=scenario.environment.floor_height,
             frame_names={k: robot.model_name(v) for k, v in DEFAULT_FRAMES.items()},
-            foot_points=robot.sole_points(), period=c.reshaping.landing_search_period))
+            foot_points=robot.sole_points(), period=c.reshaping.landing_search_period,
+            landing_mask=([not n.endswith("sole") for n in robot.contact_force_names]
+                          if c.reshaping.landing_plan_fixed_at_landing else None),
+            contact_threshold=c.impact_force_threshold))
         builder.Connect(kin, landing.GetInputPort("kinematics"))
         builder.Connect(detector.GetOutputPort("fall_state"), landing.GetInputPort("fall_state"))
+        if c.reshaping.landing_plan_fixed_at_landing:
+            builder.Connect(monitor.GetOutputPort("contact_forces"),
+                            landing.GetInputPort("contact_forces"))
         reshaper = _make_reshaper(robot, scenario, q_init, surfaces, kp_stiff, kd_stiff)
         try:
             reshaper.set_geometry_pairs(scene_graph.model_inspector())

@@ -288,6 +288,10 @@ def validate_scenario(s: Scenario, where: str) -> None:
     period = c.reshaping.landing_search_period
     _check(period is None or period > 0, where, "controller.reshaping.landing_search_period",
            "must be > 0 (or null: at every evaluation)")
+    _check(period is not None or not c.reshaping.landing_plan_fixed_at_landing, where,
+           "controller.reshaping.landing_plan_fixed_at_landing",
+           "needs a landing_search_period (a search at every evaluation holds no plan to "
+           "fix): set it false with a null period")
     yaw = c.reshaping.orientation_max_yaw
     _check(yaw is None or 0.0 <= yaw <= math.pi, where,
            "controller.reshaping.orientation_max_yaw", "must be in [0, pi] rad, or null")

@@ -71,6 +71,30 @@ def test_ticks_up_to_the_landing_are_counted_from_the_detection():
     assert m["preimpact_qp_ticks"] > m["preimpact_qp_ticks_to_landing"]
 
 
+def test_the_landing_plan_can_be_fixed_at_the_landing():
+    """reshaping.landing_plan_fixed_at_landing (an option, off by default): the BIPs move
+    while the robot falls and stop at the first search after the landing (the first hand
+    contact here); by default they keep moving."""
+    from fall_diagram.simulate import run
+
+    default = forward_push()
+    s = load_scenario(SCENARIOS / "push_forward.yaml")
+    s.controller.reshaping.landing_plan_fixed_at_landing = True
+    r = run(s, "adaptive", duration=1.2, record=False)
+    m = r.metrics
+    period = r.fall.scenario.controller.reshaping.landing_search_period
+    plans, t = r.logs["landing"], r.logs["t_landing"]
+    before = (t > m["detection_time_s"] + period) & (t < m["landing_time_s"])
+    after = t > m["landing_time_s"] + period + 1e-9
+    assert after.sum() > 10  # the run goes on after the landing
+    assert np.nanmax(np.ptp(plans[before], axis=0)) > 0.01
+    np.testing.assert_array_equal(plans[after], np.broadcast_to(plans[after][0],
+                                                                plans[after].shape))
+    t0 = default.logs["t_landing"]
+    moving = default.logs["landing"][t0 > default.metrics["landing_time_s"] + period + 1e-9]
+    assert np.nanmax(np.ptp(moving, axis=0)) > 0.01
+
+
 def _hands_at_first_hand_impact(r):
     times = {h: t for h, t in r.metrics["impact_times_s"].items() if h.endswith("hand")}
     if not times:

@@ -120,6 +120,8 @@ def test_adaptive_settings_are_checked(tmp_path, controller, expected):
     ("{wall_approach_weight: -1.0}", "controller.reshaping.wall_approach_weight"),
     ("{wall_normal_z_max: 0.0}", "controller.reshaping.wall_normal_z_max"),
     ("{head_clearance_safety_distance: 0.5}", "controller.reshaping.head_clearance_safety"),
+    ("{landing_search_period: null, landing_plan_fixed_at_landing: true}",
+     "controller.reshaping.landing_plan_fixed_at_landing"),
 ])
 def test_preimpact_settings_are_checked(tmp_path, reshaping, field):
     path = write(tmp_path, f"s:\n  controller: {{reshaping: {reshaping}}}\n")

@@ -22,6 +22,7 @@ class LandingPointSearch(LeafSystem):
         input_ports:
         - kinematics
         - fall_state
+        - contact_forces (with landing_mask)
         output_ports:
         - landing_plan
         - landing_vector
@@ -45,6 +46,14 @@ class LandingPointSearch(LeafSystem):
     (abstract state): a consumer that ticks at the same instant reads the plan of the
     previous search.
 
+    With ``landing_mask`` (a period is needed), a ``contact_forces`` input
+    (``ImpactMonitor``'s, ``robot.contact_force_names``) fixes the plan at the landing: once
+    an entry in the mask (the bodies other than the soles) carries more than
+    ``contact_threshold`` while a plan is held, the search stops and that plan stays. The
+    falling-stick model behind the search (IV-B) describes the robot before its first
+    contact; after it the pre-impact stage still needs the BIPs of the hands that have not
+    touched, not new ones.
+
     Args:
         plant: the finalized plant whose state the ``state`` port carries.
         surfaces: the environment's impact surfaces.
@@ -67,6 +76,8 @@ class LandingPointSearch(LeafSystem):
         orientation: str = "fall",
         ground_height: float = 0.0,
         period: float | None = None,
+        landing_mask: Sequence[bool] | None = None,
+        contact_threshold: float = 0.0,
     ):
         super().__init__()
         self._plant = plant
@@ -90,6 +101,18 @@ class LandingPointSearch(LeafSystem):
             self._plan_index = self.DeclareAbstractState(Value[object](LandingPlan.invalid()))
             self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update_plan)
             self._plan_port = self.DeclareStateOutputPort("landing_plan", self._plan_index)
+        # with a landing mask (and a period): the plan is fixed at the landing, the first
+        # search at which an entry of contact_forces in the mask is above the threshold
+        self._landing_mask = (None if landing_mask is None or period is None
+                              else np.asarray(landing_mask, dtype=bool))
+        self._contact_threshold = float(contact_threshold)
+        self._forces_port = (
+            self.DeclareVectorInputPort("contact_forces", len(self._landing_mask))
+            if self._landing_mask is not None else None)
+        # 1 once the plan is fixed (a hand bouncing off after its touch-down does not
+        # restart the search)
+        self._fixed_index = (self.DeclareDiscreteState(np.zeros(1))
+                             if self._landing_mask is not None else None)
         self._vector_port = self.DeclareVectorOutputPort(
             "landing_vector", landing_layout(HANDS).size, self._calc_vector
         )
@@ -128,6 +151,15 @@ class LandingPointSearch(LeafSystem):
         output.set_value(self._plan_now(context))
 
     def _update_plan(self, context, state) -> None:
+        if self._landing_mask is not None:
+            if context.get_discrete_state(self._fixed_index).get_value()[0] > 0.5:
+                return
+            held = context.get_abstract_state(self._plan_index).get_value()
+            forces = self._forces_port.Eval(context)
+            if held and (forces[self._landing_mask] > self._contact_threshold).any():
+                # landed: the falling-stick model is over, the plan stays
+                state.get_mutable_discrete_state(self._fixed_index).SetFromVector([1.0])
+                return
         state.get_mutable_abstract_state(self._plan_index).set_value(self._plan_now(context))
 
     def _calc_vector(self, context, output) -> None:

@@ -122,23 +122,20 @@ class Reshaper:
                 to_plane, arm, name=f"{spec.name}_wall_approach",
                 weight=c.wall_approach_weight, kp=c.wall_approach_kp)
         head = dict(robot.guard_bodies)["head"].body_frame()
-        self.head_dampers = [
-            PlaneClearanceDamperTask(
-                head, sphere.p_BS, floor, radius=sphere.radius,
+
+        def head_dampers(plane, tag: str) -> list:
+            # one stopping damper per head collision sphere (the model's) against a plane
+            return [PlaneClearanceDamperTask(
+                head, sphere.p_BS, plane, radius=sphere.radius,
                 interaction_distance=c.head_clearance_interaction_distance,
                 safety_distance=c.head_clearance_safety_distance,
-                name=f"head_wall_clearance_{i}", weight=c.head_clearance_weight)
-            for i, sphere in enumerate(robot.contact_spheres.get("head", []))]
-        self.head_floor_dampers = [
-            PlaneClearanceDamperTask(
-                head, sphere.p_BS,
-                Plane.from_point_normal([0.0, 0.0, self.floor_height], [0.0, 0.0, 1.0]),
-                radius=sphere.radius,
-                interaction_distance=c.head_clearance_interaction_distance,
-                safety_distance=c.head_clearance_safety_distance,
-                name=f"head_floor_clearance_{i}", weight=c.head_clearance_weight)
-            for i, sphere in enumerate(robot.contact_spheres.get("head", []))] \
-            if c.head_clearance_floor else []
+                name=f"head_{tag}_clearance_{i}", weight=c.head_clearance_weight)
+                for i, sphere in enumerate(robot.contact_spheres.get("head", []))]
+
+        self.head_dampers = head_dampers(floor, "wall")  # its plane: set per tick
+        self.head_floor_dampers = head_dampers(
+            Plane.from_point_normal([0.0, 0.0, self.floor_height], [0.0, 0.0, 1.0]),
+            "floor") if c.head_clearance_floor else []
         self.distance = RelativeDistanceTask(
             robot.frame("r_hand"), [0.0, 0.0, 0.0], floor,
             robot.frame("l_hand"), [0.0, 0.0, 0.0], floor, name="hands_relative_distance",

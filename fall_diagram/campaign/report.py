@@ -154,8 +154,7 @@ def preimpact_table(df: pd.DataFrame) -> str:
               "torso error, reachable (rad, median; falls)", "runs with QP failures",
               "relaxed ticks (whole run)", "relaxed ticks (to the landing)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    hands = [c for c in ("first_hand_contact_to_bip_m.r_hand",
-                         "first_hand_contact_to_bip_m.l_hand") if c in ok]
+    hands = [c for c in (f"first_hand_contact_to_bip_m.{h}" for h in HANDS) if c in ok]
     for (family, method), rows in ok.groupby(["family", "method"], sort=False):
         first = _col(rows, "first_contact_body").astype(str)
         bip = (rows[hands].apply(pd.to_numeric, errors="coerce").min(axis=1)

@@ -427,7 +427,9 @@ class PreImpactQp:
         jlo, jhi = self.limits.bounds(q, v)
         vi = self.limits.v_index
         if len(released):
-            off = np.isin(vi, released)
+            off = np.zeros(self.nv, dtype=bool)
+            off[np.asarray(released, dtype=int)] = True
+            off = off[vi]
             jlo[off] = -np.inf
             jhi[off] = np.inf
         box_lo, box_hi = qlo[vi], qhi[vi]

@@ -271,7 +271,7 @@ def vector_orientation_candidates(d_f_W, torso_R_WT, up_W=(0.0, 0.0, 1.0),
         np.asarray(torso_R_WT, dtype=float).reshape(3, 3)
     y_T = _unit(lateral_axis_T, "lateral_axis_T")
     x_T = _unit(forward_axis_T, "forward_axis_T")
-    z_T = np.cross(x_T, y_T)
+    z_T = _cross(x_T, y_T)
     d = np.asarray(d_f_W, dtype=float).reshape(3)
     if not np.isfinite(d).all():
         raise ValueError(f"d_f_W must be finite, got {d}")
@@ -281,7 +281,7 @@ def vector_orientation_candidates(d_f_W, torso_R_WT, up_W=(0.0, 0.0, 1.0),
             break
     else:  # unreachable for a proper rotation, kept for safety
         d_h = _horizontal(np.array([1.0, 0.0, 0.0]), up)
-    t = np.cross(up, d_h)
+    t = _cross(up, d_h)
     t /= np.linalg.norm(t)
     return [(y_T.copy(), t.copy(), True), (-y_T, -t, True),
             (y_T.copy(), -t, False), (-y_T, t.copy(), False)]
@@ -364,7 +364,7 @@ class Plane:
             a[int(np.argmin(np.abs(n)))] = 1.0
             x = a - float(a @ n) * n
         x /= np.linalg.norm(x)
-        return Plane(_vec3(point_W, "point_W"), np.column_stack([x, np.cross(n, x), n]))
+        return Plane(_vec3(point_W, "point_W"), np.column_stack([x, _cross(n, x), n]))
 
     @staticmethod
     def coerce(s) -> "Plane":

@@ -12,7 +12,8 @@ stance controller's references with the stiff gains once it has taken the robot)
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import Value
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from fall_diagram.robot import Robot
 from fall_diagram.systems.ticks import TickedController
@@ -62,10 +63,16 @@ class CommandSelector(LeafSystem):
             self._q_over_port = self.DeclareVectorInputPort("q_override", nu)
             self._v_over_port = self.DeclareVectorInputPort("v_override", nu)
             self._mask_port = self.DeclareVectorInputPort("override", nu)
-        self.DeclareVectorOutputPort("q_ref", nu, self._calc_q)
-        self.DeclareVectorOutputPort("v_ref", nu, self._calc_v)
-        self.DeclareVectorOutputPort("kp", nu, self._calc_kp)
-        self.DeclareVectorOutputPort("kd", nu, self._calc_kd)
+        # the four outputs come from one evaluation of the inputs per step
+        self._command = self.DeclareCacheEntry(
+            "command", ValueProducer(allocate=lambda: Value[object](()),
+                                     calc=self._calc_command),
+            {self.all_input_ports_ticket()})
+        for k, name in enumerate(("q_ref", "v_ref", "kp", "kd")):
+            self.DeclareVectorOutputPort(
+                name, nu, lambda context, output, k=k: output.SetFromVector(
+                    self._command.Eval(context)[k]),
+                prerequisites_of_calc={self._command.ticket()})
 
     @staticmethod
     def select(q_nominal, v_nominal, q_frozen) -> tuple[np.ndarray, np.ndarray]:
@@ -73,32 +80,19 @@ class CommandSelector(LeafSystem):
         frozen = ~np.isnan(q_frozen)
         return (np.where(frozen, q_frozen, q_nominal), np.where(frozen, 0.0, v_nominal))
 
-    def _mask(self, context):
-        return self._mask_port.Eval(context) > 0.5 if self.overrides else None
-
-    def _calc_q(self, context, output) -> None:
-        q, _ = self.select(self._q_port.Eval(context), self._v_port.Eval(context),
+    def _calc_command(self, context, value) -> None:
+        """(q_ref, v_ref, kp, kd)."""
+        q, v = self.select(self._q_port.Eval(context), self._v_port.Eval(context),
                            self._frozen_port.Eval(context))
-        mask = self._mask(context)
-        output.SetFromVector(q if mask is None else
-                             np.where(mask, self._q_over_port.Eval(context), q))
-
-    def _calc_v(self, context, output) -> None:
-        _, v = self.select(self._q_port.Eval(context), self._v_port.Eval(context),
-                           self._frozen_port.Eval(context))
-        mask = self._mask(context)
-        output.SetFromVector(v if mask is None else
-                             np.where(mask, self._v_over_port.Eval(context), v))
-
-    def _calc_kp(self, context, output) -> None:
-        kp = self._kp_port.Eval(context)
-        mask = self._mask(context)
-        output.SetFromVector(kp if mask is None else np.where(mask, self._kp_over, kp))
-
-    def _calc_kd(self, context, output) -> None:
-        kd = self._kd_port.Eval(context)
-        mask = self._mask(context)
-        output.SetFromVector(kd if mask is None else np.where(mask, self._kd_over, kd))
+        kp, kd = self._kp_port.Eval(context), self._kd_port.Eval(context)
+        if self.overrides:
+            mask = self._mask_port.Eval(context) > 0.5
+            if mask.any():
+                q = np.where(mask, self._q_over_port.Eval(context), q)
+                v = np.where(mask, self._v_over_port.Eval(context), v)
+                kp = np.where(mask, self._kp_over, kp)
+                kd = np.where(mask, self._kd_over, kd)
+        value.set_value((q, v, kp, kd))
 
 
 class GainController(TickedController):

@@ -77,7 +77,15 @@ class ImpactMonitor(LeafSystem):
         self._forces_port = self.DeclareVectorOutputPort(
             "contact_forces", len(robot.contact_force_names), self._calc_forces,
             prerequisites_of_calc={self.input_port_ticket(self._contact_port.get_index())})
-        self._robot_bodies = set(int(b) for b in robot.plant.GetBodyIndices(robot.model_instance))
+        # body index -> its slot in contact_forces: an impact or guard body's own, "other"
+        # for the robot's other bodies, -1 for bodies that are not the robot's
+        other = len(robot.contact_force_names) - 1
+        self._slot_of_body = [-1] * max(robot.plant.num_bodies(),
+                                        self._contact_plant.num_bodies())
+        for b in robot.plant.GetBodyIndices(robot.model_instance):
+            self._slot_of_body[int(b)] = robot.contact_force_body_index.get(int(b), other)
+        for b, k in robot.contact_force_body_index.items():
+            self._slot_of_body[int(b)] = k
         self._motors_of_body = [
             np.array([robot.motor(m) for m in spec.motors], dtype=int)
             for spec in robot.impact_bodies
@@ -86,22 +94,16 @@ class ImpactMonitor(LeafSystem):
     def normal_forces(self, contact_results: ContactResults) -> np.ndarray:
         """Normal force magnitude per impact body, per guard body, then the rest of the
         robot (N): the layout of ``robot.contact_force_names``."""
-        robot = self._robot
-        forces = np.zeros(len(robot.contact_force_names))
-        other = len(forces) - 1
-
-        def add(body_index: int, fn: float) -> None:
-            k = robot.contact_force_body_index.get(body_index)
-            if k is not None:
-                forces[k] += fn
-            elif body_index in self._robot_bodies:
-                forces[other] += fn
-
+        forces = np.zeros(len(self._robot.contact_force_names))
+        slot = self._slot_of_body  # body index -> slot in forces, -1: not the robot's
         for i in range(contact_results.num_point_pair_contacts()):
             info = contact_results.point_pair_contact_info(i)
-            fn = abs(float(np.dot(info.contact_force(), info.point_pair().nhat_BA_W)))
-            add(int(info.bodyA_index()), fn)
-            add(int(info.bodyB_index()), fn)
+            fn = abs(float(info.contact_force() @ info.point_pair().nhat_BA_W))
+            a, b = slot[int(info.bodyA_index())], slot[int(info.bodyB_index())]
+            if a >= 0:
+                forces[a] += fn
+            if b >= 0:
+                forces[b] += fn
         if self._inspector is not None:
             plant = self._contact_plant
             for i in range(contact_results.num_hydroelastic_contacts()):
@@ -112,52 +114,51 @@ class ImpactMonitor(LeafSystem):
                 fn = abs(float(np.dot(f, n / max(np.linalg.norm(n), 1e-12))))
                 for gid in (surface.id_M(), surface.id_N()):
                     body = plant.GetBodyFromFrameId(self._inspector.GetFrameId(gid))
-                    if body is not None:
-                        add(int(body.index()), fn)
+                    if body is not None and slot[int(body.index())] >= 0:
+                        forces[slot[int(body.index())]] += fn
         return forces
 
     def _calc_forces(self, context, output) -> None:
         output.SetFromVector(self.normal_forces(self._contact_port.Eval(context)))
 
     def _update(self, context, discrete_state) -> None:
+        # discrete_state starts as a copy of the context's: only the groups that change
+        # are written (every step: last_q)
         t = context.get_time()
         q = self._robot.joint_positions(self._state_port.Eval(context))
-        times = context.get_discrete_state(self._times_index).get_value().copy()
-        frozen = context.get_discrete_state(self._frozen_index).get_value().copy()
-        first = context.get_discrete_state(self._first_update_index).get_value()[0] > 0
-        last_q = q if first else context.get_discrete_state(self._last_q_index).get_value()
+        state = context.get_discrete_state()
+        times = state.get_value(self._times_index)
+        first = state.get_value(self._first_update_index)[0] > 0
         forces = self._forces_port.Eval(context)  # the cached output of this step
         touching = forces[: len(times)] > self._threshold
-        free_since = context.get_discrete_state(self._free_since_index).get_value().copy()
+        free_since = state.get_value(self._free_since_index)
         if first:
-            free_since[:] = np.where(touching, -1.0, -self._min_free_time - 1.0)
+            free_since = np.where(touching, -1.0, -self._min_free_time - 1.0)
         support = np.zeros(len(times), dtype=bool)
         if self._fall_port is not None:
             fall = self._fall_port.Eval(context)
             if (FALL_STATE.get(fall, "detected") > 0.5
                     and not np.any(times[self._landing] >= 0)):
                 support[self._soles] = True
-        for k in range(len(times)):
-            if support[k] and times[k] < 0:
-                if touching[k]:
-                    free_since[k] = -1.0  # a support contact: touching, not an impact
-                elif free_since[k] == -1.0:
-                    free_since[k] = t
-                continue
-            if not touching[k]:
-                if free_since[k] == -1.0:
-                    free_since[k] = t
-                continue
-            was_free = free_since[k] != -1.0 and (
-                free_since[k] < 0 or t - free_since[k] >= self._min_free_time)
-            free_since[k] = -1.0
-            if times[k] < 0 and was_free:
+        free = free_since != -1.0  # out of contact (or resting since the start) so far
+        # a body that touches after min_free_time out of contact impacts, unless it is a
+        # support (a sole before the landing) or has impacted already
+        was_free = free & ((free_since < 0) | (t - free_since >= self._min_free_time))
+        impact = touching & ~support & (times < 0) & was_free
+        new_free = np.where(touching, -1.0, np.where(free, free_since, t))
+        if impact.any():
+            times = times.copy()
+            frozen = state.get_value(self._frozen_index).copy()
+            last_q = q if first else state.get_value(self._last_q_index)
+            for k in np.flatnonzero(impact):
                 times[k] = t
                 motors = self._motors_of_body[k]
                 not_yet = motors[np.isnan(frozen[motors])]
                 frozen[not_yet] = last_q[not_yet]
-        discrete_state.get_mutable_vector(self._times_index).SetFromVector(times)
-        discrete_state.get_mutable_vector(self._frozen_index).SetFromVector(frozen)
+            discrete_state.get_mutable_vector(self._times_index).SetFromVector(times)
+            discrete_state.get_mutable_vector(self._frozen_index).SetFromVector(frozen)
+        if first or not np.array_equal(new_free, free_since):
+            discrete_state.get_mutable_vector(self._free_since_index).SetFromVector(new_free)
         discrete_state.get_mutable_vector(self._last_q_index).SetFromVector(q)
-        discrete_state.get_mutable_vector(self._first_update_index).SetFromVector([0.0])
-        discrete_state.get_mutable_vector(self._free_since_index).SetFromVector(free_since)
+        if first:
+            discrete_state.get_mutable_vector(self._first_update_index).SetFromVector([0.0])

@@ -53,12 +53,12 @@ class TickedController(LeafSystem):
     def _maybe_tick(self, context, discrete_state) -> None:
         impact_times = self.impact_times_port.Eval(context)
         n_touched = float(np.count_nonzero(impact_times >= 0))
-        n_seen = context.get_discrete_state(self._seen_index).get_value()[0]
         t = context.get_time()
-        step_number = int(round(t / self._step))
-        if (step_number % self._ticks_per_period != 0 and n_touched == n_seen
-                and not self.in_window(t, impact_times)
-                and not self.wants_tick(context, discrete_state, impact_times)):
-            return  # not a control tick: hold
+        if int(round(t / self._step)) % self._ticks_per_period != 0:
+            n_seen = context.get_discrete_state(self._seen_index).get_value()[0]
+            if (n_touched == n_seen
+                    and not (self.impact_window > 0 and self.in_window(t, impact_times))
+                    and not self.wants_tick(context, discrete_state, impact_times)):
+                return  # not a control tick: hold
         discrete_state.get_mutable_vector(self._seen_index).SetFromVector([n_touched])
         self.tick(context, discrete_state, impact_times)

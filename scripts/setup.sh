@@ -12,5 +12,10 @@ if [ ! -x "$venv/bin/python" ]; then
   "$python" -m venv "$venv"
 fi
 "$venv/bin/python" -m pip install --quiet --upgrade pip >&2
-"$venv/bin/python" -m pip install --quiet -e "$here[test]" >&2
+# setuptools tells every editable install whose packages are mapped from other folders
+# (fall_diagram.models <- models/) that folders named like a package may shadow it: an
+# InformationOnly notice, not a problem of this project (the models/ folder is not a
+# package name); filtered by its message so that setup is quiet and other warnings show.
+PYTHONWARNINGS="ignore:Editable installation" \
+  "$venv/bin/python" -m pip install --quiet -e "$here[test]" >&2
 echo "$venv"

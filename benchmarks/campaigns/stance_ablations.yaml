@@ -43,3 +43,22 @@ stance_ablations:
       base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
       base_speed: {uniform: [0.0, 0.8]}
       base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
+# The stance's torso returns upright at torso_kp 10 / s^2 (its natural frequency 3.2 rad/s,
+# the linear inverted pendulum's omega = sqrt(g / h) being about 3.5 rad/s) instead of 50:
+#   fall-diagram sweep benchmarks/campaigns/stance_ablations.yaml --campaign stance_torso_kp --workers 2 --out out/stance_torso_kp
+stance_torso_kp:
+  methods: [adaptive]
+  duration: 7.0
+  run_time_limit: 600.0
+  families:
+  - name: drops
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 100
+    seed: 1
+    set: {controller.adaptive.stance.torso_kp: 10.0}
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}

@@ -489,9 +489,18 @@ class StanceConfig:
     # not impact).
     posture_kp: float = 10.0
     posture_weight: float = 0.1
-    # A sole in the air (a landing on one foot) comes down flat onto the floor.
-    foot_kp: float = 100.0
-    foot_weight: float = 10.0
+    # A sole in the air (a landing on one foot, or a foot that lifted) comes down flat
+    # onto the floor. Its bandwidth (sqrt(400) = 20 rad/s) is well above the pendulum's
+    # omega = sqrt(g / h) (about 3.5 rad/s), and its weight above the CoM's: the capture
+    # point is driven to the centre of both soles, outside a one-foot support, so the foot
+    # must be down before the CoM diverges (at 100 / s^2 and weight 10 a foot could hover
+    # 10-15 mm above the floor for a second while the robot fell towards it).
+    foot_kp: float = 400.0
+    foot_weight: float = 100.0
+    # ... and a sole that was loaded during the stance and lifts is also held where it
+    # last stood, horizontally (x, y of its centre; the same weight and stiffness):
+    # otherwise nothing places a lifted foot, which drifts sideways with the leg.
+    foot_hold_xy: bool = True
     # With no sole loaded (a landing that bounced), the QP without contacts brings the
     # posture back to the one frozen at the impact, the torso up and both soles flat.
     airborne_posture_kp: float = 100.0

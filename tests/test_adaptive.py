@@ -276,3 +276,55 @@ def test_joint_limit_damper_keeps_a_swinging_hip_off_its_stop():
     assert not damped["toppled"] and damped["final_torso_tilt_rad"] < 0.1
     p = "peak_imu_accel_z_filtered_mps2"
     assert abs(damped[p] / free[p] - 1.0) < 0.03, (damped[p], free[p])
+
+
+SIDEWAYS_DROP = """
+sideways_drop:
+  duration: 3.0
+  initial:
+    drop_height: 0.64
+    base_velocity: [0.33, 0.30, 0.0]
+    joint_positions: {R_HIP_P: -0.15, R_KNEE_P: 0.30, R_ANKLE_P: -0.15,
+                      L_HIP_P: -0.15, L_KNEE_P: 0.30, L_ANKLE_P: -0.15,
+                      R_SHOULDER_R: -0.15, L_SHOULDER_R: 0.15,
+                      R_ELBOW_P: -0.30, L_ELBOW_P: -0.30}
+  recording: {enabled: false}
+  fall_detection: {enabled: false}
+"""
+
+
+def test_a_foot_that_lifts_in_the_stance_comes_back_down_where_it_stood():
+    """A 0.64 m drop moving at 0.45 m/s diagonally: after the landing one sole unloads.
+    The stance puts it back down, where it stood, before the CoM diverges
+    (`stance.foot_kp`/`foot_weight`, `foot_hold_xy`), and the robot stands on both feet.
+    With the former foot task (kp 100, weight 10, no horizontal hold) the lifted foot
+    hovered 10-15 mm over the floor and drifted sideways, and this drop toppled within
+    3 s (the fall suite's drops: 6 toppled then, 0 now; docs/reproduction.md)."""
+    from fall_diagram.scenario import load_scenario
+    from fall_diagram.simulate import run
+
+    r = run(load_scenario(data=SIDEWAYS_DROP), "adaptive", record=False)
+    m, robot = r.metrics, r.fall.robot
+    assert m["stance_started_s"] is not None and not m["stance_ended_by_impact"]
+    assert m["toppled"] is False and m["final_torso_tilt_rad"] < 0.1
+    assert m["stop_arrivals_legs_torso"] == 0
+    soles = [k for k, b in enumerate(robot.impact_bodies) if b.name.endswith("sole")]
+    forces = r.logs["contact_forces"]
+    threshold = r.fall.scenario.controller.impact_force_threshold
+    assert np.all(forces[-1, soles] > threshold)  # both feet carry the robot at the end
+    # the feet did not walk: each sole's centre moved less than 3 cm from the stance's
+    # start to the end
+    plant = robot.plant
+    ctx = plant.CreateDefaultContext()
+    t = r.logs["t"]
+    x = r.logs["state"]
+
+    def sole_xy(i):
+        plant.SetPositionsAndVelocities(ctx, x[i])
+        return [robot.frame(robot.impact_bodies[k].name).CalcPoseInWorld(ctx)
+                .translation()[:2] for k in soles]
+
+    start = sole_xy(int(np.searchsorted(t, m["stance_started_s"])))
+    end = sole_xy(len(t) - 1)
+    for a, b in zip(start, end):
+        assert np.linalg.norm(b - a) < 0.03

@@ -195,17 +195,21 @@ def _diagonal_push(soles_support: bool):
 
 
 def test_a_sole_retouch_in_a_detected_fall_is_a_support_not_an_impact():
-    """With the rule (the default) the hands make the first impact and the waist never hits
-    the floor; without it the re-touching sole starts its leg's compliance 0.6 s early, the
-    leg gives, and the pelvis or torso lands (the comparison shows the rule matters)."""
+    """With the rule (the default) the hands make the first impact, the waist never hits
+    the floor and no stance starts; without it the re-touching sole is an impact 0.6 s
+    before the hands land, and a feet-first one: its leg's compliance starts, and the
+    stance takes the falling robot as landed on its feet (the comparison shows what the
+    rule decides). What follows without the rule depends on the stance and the solver
+    (the pelvis or torso landed before the stance's foot task; it does not now on drake
+    1.51.1), so it is not asserted."""
     rule, old = _diagonal_push(True), _diagonal_push(False)
     assert old["first_impact_body"] in ("r_sole", "l_sole")
     assert old["impact_times_s"][old["first_impact_body"]] < 0.5
+    assert old["stance_started_s"] is not None and old["stance_started_s"] < 0.6
     assert rule["first_impact_body"] in ("r_hand", "l_hand")
     assert rule["impact_time_s"] > 0.9  # the hands' landing, not the re-touch
+    assert rule["stance_started_s"] is None
     assert not rule["torso_contact"] and not rule["head_contact"]
-    assert old["torso_contact"]
-    assert rule["peak_imu_accel_z_filtered_mps2"] < old["peak_imu_accel_z_filtered_mps2"]
 
 
 def _wall_behind(wall_tasks: bool):

@@ -62,3 +62,35 @@ stance_torso_kp:
       base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
       base_speed: {uniform: [0.0, 0.8]}
       base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
+# The stance's foot task (docs/reproduction.md, "Stance ablations"): the former one (kp 100,
+# weight 10, no horizontal hold), and the current kp and weight without the hold; the
+# current defaults are the fall suite's own drops:
+#   fall-diagram sweep benchmarks/campaigns/stance_ablations.yaml --campaign stance_foot_task --workers 2 --out out/stance_foot_task
+stance_foot_task:
+  methods: [adaptive]
+  duration: 7.0
+  run_time_limit: 600.0
+  families:
+  - name: former_foot_task
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 100
+    seed: 1
+    set: {controller.adaptive.stance.foot_kp: 100.0, controller.adaptive.stance.foot_weight: 10.0,
+          controller.adaptive.stance.foot_hold_xy: false}
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
+  - name: no_hold
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 100
+    seed: 1
+    set: {controller.adaptive.stance.foot_hold_xy: false}
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}

@@ -20,6 +20,7 @@ from fall_diagram.tasks import (
     Plane,
     PostureTask,
     RelativeDistanceTask,
+    SurfacePositionTask,
     VectorOrientationTask,
 )
 
@@ -98,6 +99,9 @@ class StanceController(TickedController):
                 np.array([p.p_BC for p in pts], dtype=float).T)
             for k, pts in self._sole_points.items()}
         self._others = [k for k in range(len(robot.impact_bodies)) if k not in self._soles]
+        # per sole: the world (x, y) of its centre at the last tick it was loaded (NaN
+        # before), where a sole that lifts during the stance is put back
+        self._sole_xy_index = self.DeclareDiscreteState(np.full(2 * len(self._soles), np.nan))
         self.com_xy = CapturePointTask(
             float(np.linalg.norm(robot.plant.gravity_field().gravity_vector())),
             gain=c.capture_point_gain, margin=c.zmp_margin, name="stance_capture_point",
@@ -125,6 +129,11 @@ class StanceController(TickedController):
                                       [0.0, 0.0, 1.0], [0.0, 0.0, 1.0],
                                       name=f"stance_{robot.impact_bodies[k].name}_flat",
                                       weight=c.foot_weight, kp=c.foot_kp))
+            for k in self._soles}
+        self.foot_hold = {
+            k: SurfacePositionTask(self._sole_corners[k][0], self._sole_corners[k][1].mean(axis=1),
+                                   floor, name=f"stance_{robot.impact_bodies[k].name}_hold",
+                                   weight=c.foot_weight, kp=c.foot_kp)
             for k in self._soles}
         self.DeclareInitializationPublishEvent(self._initialize)
 
@@ -185,7 +194,7 @@ class StanceController(TickedController):
             status = STANCE_STATUS.pack(
                 status, airborne_ticks=STANCE_STATUS.get(status, "airborne_ticks") + 1)
         else:
-            refs, sol = self._balance(kinematics, forces, targets)
+            refs, sol = self._balance(kinematics, forces, targets, context, discrete_state)
         status = STANCE_STATUS.pack(
             status, ticks=STANCE_STATUS.get(status, "ticks") + 1,
             tick_ms=sol.total_time * 1e3 if sol is not None else 0.0)
@@ -242,9 +251,9 @@ class StanceController(TickedController):
         v = robot.joint_velocities(kinematics.x)
         return torque_references(robot, q, v, sol, self.kp, self.kd, self.period), sol
 
-    def _balance(self, kinematics, forces, targets):
+    def _balance(self, kinematics, forces, targets, context, discrete_state):
         """(q_ref, v_ref) of this tick's stance QP, or None when it failed; and its
-        solution."""
+        solution. Stores where the loaded soles stand (``foot_hold_xy``)."""
         robot = self.robot
         ctx = kinematics.context
         soles = [k for k in self._soles if forces[k] > self._threshold]
@@ -264,9 +273,16 @@ class StanceController(TickedController):
         self.com_z.set_target([0.0, 0.0, targets[0]])
         self.posture.set_target(robot.to_actuators(targets[1:1 + robot.nu]))
         tasks = [self.com_xy, self.com_z, self.torso, self.posture]
-        for k in self._soles:
-            if k not in soles:
-                tasks += self.foot_down[k]
+        held = context.get_discrete_state(self._sole_xy_index).get_value().copy()
+        for i, k in enumerate(self._soles):
+            if k in soles:
+                held[2 * i:2 * i + 2] = corners_W[k].mean(axis=0)[:2]
+                continue
+            tasks += self.foot_down[k]
+            if self.config.foot_hold_xy and np.all(np.isfinite(held[2 * i:2 * i + 2])):
+                self.foot_hold[k].set_target(target_xy=held[2 * i:2 * i + 2])
+                tasks.append(self.foot_hold[k])
+        discrete_state.get_mutable_vector(self._sole_xy_index).SetFromVector(held)
         try:
             sol = self.qp.solve(ctx, points, tasks)
         except Exception:  # noqa: BLE001 - a failed tick must never stop the run

@@ -98,7 +98,6 @@ class Reshaper:
             torso, [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], name="torso_orientation",
             weight=c.orientation_weight, kp=c.orientation_kp)
         floor = Plane.from_point_normal([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
-        self._planes: dict = {}  # per hand: (its plan's BIP and normal, their plane)
         self.hand_tasks = {
             h: SurfacePositionTask(robot.frame(h), [0.0, 0.0, 0.0], floor, name=f"{h}_position",
                                    weight=c.hand_position_weight, kp=c.hand_position_kp)
@@ -181,7 +180,7 @@ class Reshaper:
             for hand_plan in plan.hands.values():
                 if not hand_plan.found:
                     continue
-                s = self._hand_plane(hand_plan)
+                s = Plane.from_point_normal(hand_plan.bip_W, self._surface_normal(hand_plan))
                 task = self.hand_tasks[hand_plan.hand]
                 task.set_target(surface=s)
                 task.set_target_point_W(hand_plan.bip_W)
@@ -208,17 +207,6 @@ class Reshaper:
         if self.config.head_clearance_weight > 0:
             tasks += self.head_floor_dampers
         return tasks
-
-    def _hand_plane(self, hand_plan) -> Plane:
-        """The plane of a hand's landing surface through its BIP (kept while the plan
-        keeps them: a fixed plan gives the same plane at every tick)."""
-        normal = self._surface_normal(hand_plan)
-        key = (np.asarray(hand_plan.bip_W, dtype=float).tobytes(), normal.tobytes())
-        cached = self._planes.get(hand_plan.hand)
-        if cached is None or cached[0] != key:
-            cached = (key, Plane.from_point_normal(hand_plan.bip_W, normal))
-            self._planes[hand_plan.hand] = cached
-        return cached[1]
 
     def _is_wall(self, hand_plan) -> bool:
         """Whether a hand's landing surface is a wall (far from horizontal: the hand's

@@ -83,7 +83,7 @@ class ImpactMonitor(LeafSystem):
         self._slot_of_body = [-1] * max(robot.plant.num_bodies(),
                                         self._contact_plant.num_bodies())
         for b in robot.plant.GetBodyIndices(robot.model_instance):
-            self._slot_of_body[int(b)] = robot.contact_force_body_index.get(int(b), other)
+            self._slot_of_body[int(b)] = other
         for b, k in robot.contact_force_body_index.items():
             self._slot_of_body[int(b)] = k
         self._motors_of_body = [

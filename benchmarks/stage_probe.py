@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import yaml
+from pydrake.common.yaml import yaml_dump, yaml_load
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -39,11 +39,11 @@ STAGES = {"preimpact": preimpact.PreImpactController, "stance": stance.StanceCon
 
 def load(path: Path, set_items: list[str]):
     name = scenario_names(path)[0]
-    raw = yaml.safe_load(path.read_text())
+    raw = yaml_load(filename=str(path))
     body = raw[name]
     body.setdefault("base_dir", str(path.resolve().parent))
     apply_parameters(body, parse_set_values(set_items))
-    return load_scenario(data=yaml.safe_dump({name: body}))
+    return load_scenario(data=yaml_dump({name: body}))
 
 
 def _fmt(a) -> str:

@@ -103,6 +103,11 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     m["peak_imu_accel_z_mps2"] = _peak_abs(a[:, 2])
     m["peak_imu_accel_norm_mps2"] = float(np.max(np.linalg.norm(a, axis=1)))
     m["peak_imu_accel_z_filtered_mps2"] = _peak_abs(a_f[:, 2])
+    # the magnitude of the 10 ms-averaged proper acceleration: the waist's shock whatever
+    # its direction (a fall onto the hands loads the waist mostly along its x axis, where
+    # the z peak above does not see it; docs/campaigns.md)
+    a_norm = np.linalg.norm(a_f, axis=1)
+    m["peak_imu_accel_filtered_norm_mps2"] = float(a_norm.max()) if len(a_norm) else None
     m["rms_imu_accel_z_mps2"] = float(np.sqrt(np.mean(a[:, 2] ** 2)))
     # jerk of the 10 ms average: a per-sample derivative would mostly measure the step
     jerk = np.gradient(a_f, dt, axis=0) if len(t) > 2 else np.zeros_like(a_f)
@@ -111,11 +116,13 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     # the first milliseconds is the same for every method (no gain acts before the first
     # tick), and it dominates the peaks above.
     m["peak_imu_accel_z_filtered_after_10ms_mps2"] = None
+    m["peak_imu_accel_filtered_norm_after_10ms_mps2"] = None
     m["peak_imu_jerk_after_10ms_mps3"] = None
     if m["impact_time_s"] is not None:
         late = t > m["impact_time_s"] + POST_IMPACT_SKIP_S
         if np.any(late):
             m["peak_imu_accel_z_filtered_after_10ms_mps2"] = _peak_abs(a_f[late, 2])
+            m["peak_imu_accel_filtered_norm_after_10ms_mps2"] = float(a_norm[late].max())
             m["peak_imu_jerk_after_10ms_mps3"] = float(np.max(np.linalg.norm(jerk[late],
                                                                              axis=1)))
 

@@ -58,6 +58,19 @@ def test_no_qp_failure_and_torques_within_limits():
     assert np.max(ratio) <= 1.0 + 1e-6
 
 
+def test_the_hands_impact_shakes_the_waist_less_with_adaptive_gains_than_with_stiff():
+    """The waist's shock at the hands' landing (10 ms-averaged IMU acceleration, its
+    magnitude: a fall onto the hands loads the waist mostly along its own x axis), over
+    the landing and from 10 ms after it on, 0.33 s past the impact."""
+    a, s = forward_push().metrics, forward_push("stiff").metrics
+    assert a["impact_time_s"] == pytest.approx(s["impact_time_s"], abs=0.005)
+    for key in ("peak_imu_accel_filtered_norm_mps2",
+                "peak_imu_accel_filtered_norm_after_10ms_mps2"):
+        assert a[key] < 0.95 * s[key], (key, a[key], s[key])
+    # the z component alone is small here: the shock is in the waist's x-y plane
+    assert s["peak_imu_accel_z_filtered_mps2"] < 0.2 * s["peak_imu_accel_filtered_norm_mps2"]
+
+
 def test_ticks_up_to_the_landing_are_counted_from_the_detection():
     """landing_time_s is the first hand contact (the soles re-touching do not count), and
     the pre-impact ticks up to it are one per control period from the detection on."""

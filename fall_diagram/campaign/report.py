@@ -23,8 +23,11 @@ from fall_diagram.scenario import METHODS  # noqa: E402
 
 # (column, label) of the damage metrics summarised by median / p90 / max.
 DAMAGE = (
-    ("peak_imu_accel_z_filtered_mps2", "10 ms IMU peak (m/s²)"),
-    ("peak_imu_accel_z_filtered_after_10ms_mps2", "IMU peak after the first 10 ms (m/s²)"),
+    ("peak_imu_accel_z_filtered_mps2", "10 ms IMU peak, z (m/s²)"),
+    ("peak_imu_accel_z_filtered_after_10ms_mps2", "IMU z peak after the first 10 ms (m/s²)"),
+    ("peak_imu_accel_filtered_norm_mps2", "10 ms IMU peak, magnitude (m/s²)"),
+    ("peak_imu_accel_filtered_norm_after_10ms_mps2",
+     "IMU magnitude peak after the first 10 ms (m/s²)"),
     ("peak_contact_force_max_N", "peak contact force (N)"),
     ("max_torque_ratio", "max τ_cmd/τ_max"),
     ("peak_gear_torque_ratio", "peak gear τ/τ_max"),
@@ -200,8 +203,11 @@ def _boxplots(df: pd.DataFrame, path: Path) -> Path:
     ok = df[df["status"] == OK]
     families = list(dict.fromkeys(ok["family"]))
     methods = _methods(ok)
-    fig, axes = plt.subplots(1, len(DAMAGE), figsize=(4.2 * len(DAMAGE), 4.2))
-    for ax, (col, label) in zip(np.atleast_1d(axes), DAMAGE):
+    ncol = (len(DAMAGE) + 1) // 2
+    fig, axes = plt.subplots(2, ncol, figsize=(4.2 * ncol, 8.4), squeeze=False)
+    for ax in axes.ravel()[len(DAMAGE):]:
+        ax.set_visible(False)
+    for ax, (col, label) in zip(axes.ravel(), DAMAGE):
         width = 0.8 / max(1, len(methods))
         for j, method in enumerate(methods):
             data = [pd.to_numeric(_col(ok[(ok["family"] == f) & (ok["method"] == method)], col),
@@ -225,7 +231,7 @@ def _boxplots(df: pd.DataFrame, path: Path) -> Path:
                for m in methods]
     if methods:
         fig.legend(handles, methods, loc="upper center", ncol=len(methods))
-    fig.tight_layout(rect=(0, 0, 1, 0.92))
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -233,14 +239,15 @@ def _boxplots(df: pd.DataFrame, path: Path) -> Path:
 
 def _polar(df: pd.DataFrame, family: str, path: Path) -> Path:
     """Per push azimuth (the grid's, or 45-degree sectors when they are drawn at random):
-    the median 10 ms IMU peak, and the fractions of runs with a leg or torso stop
+    the median 10 ms IMU peak (magnitude), and the fractions of runs with a leg or torso stop
     arrival, with a hand as the first body to touch anything, and with a head contact."""
     rows = df[(df["family"] == family) & (df["status"] == OK)]
     fig, axes = plt.subplots(2, 2, subplot_kw={"projection": "polar"}, figsize=(10, 9.6))
     hands = set(HANDS)
     panels = (
-        (lambda r: pd.to_numeric(_col(r, "peak_imu_accel_z_filtered_mps2"), errors="coerce"),
-         "10 ms IMU peak (m/s²), median", "median"),
+        (lambda r: pd.to_numeric(_col(r, "peak_imu_accel_filtered_norm_mps2"),
+                                 errors="coerce"),
+         "10 ms IMU peak, magnitude (m/s²), median", "median"),
         (lambda r: pd.to_numeric(_col(r, "stop_arrivals_legs_torso"), errors="coerce") > 0,
          "runs with a leg or torso stop arrival (fraction)", "rate"),
         (lambda r: _col(r, "first_contact_body").isin(hands),

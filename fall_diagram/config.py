@@ -78,6 +78,13 @@ class GainQpConfig(QpSolverConfig):
     # unbounded); 0 = off. Where e and edot are small the torque says little about K and B:
     # the term then holds them (beyond the paper).
     gain_rate_weight: float = 0.0
+    # w_c: weight of sum_i |K_i - K_prev,i| / K_n,i + |B_i - B_prev,i| / B_n,i, an L1 gain
+    # change with the same previous gains and norms (a slack per gain, 4 rows per selected
+    # joint); 0 = off. Unlike the quadratic term it leaves a gain exactly where it was
+    # unless moving it is worth more than w_c per unit of its range (beyond the paper; an
+    # ablation, off by default: DAQP needs about 4 x the iterations, docs/reproduction.md,
+    # "Gain reversals").
+    gain_change_weight: float = 0.0
     # Rows that keep the PD torque within the limits at the end of the hold too: with the
     # errors predicted one hold ahead, e + edot T and edot - qdd_prev T (qdd_prev: the
     # previous tick's accelerations), K e_T + B edot_T inside the torque box (beyond the

@@ -129,15 +129,17 @@ class _Program(QpProgram):
         reduced = o._reduced
         slack = ncv if cfg.contact_velocity_slack_weight is not None else 0
         od = nS if cfg.overdamping_ratio is not None else 0
+        nch = nS if cfg.gain_change_weight > 0 else 0
         super().__init__(
             [("qdd", 0 if reduced else nv), ("lam", nl), ("k", nS), ("b", nS),
-             ("t", nNS if reduced else 0), ("slack", slack)],
+             ("t", nNS if reduced else 0), ("slack", slack), ("dk", nch), ("db", nch)],
             [] if reduced else [("floating", nF), ("selected", nS)],
             [("ns", 0 if reduced else nNS), ("tau_S", nS), ("cv", ncv),
              ("qdd_box", nv if reduced and o._qdd_box else 0), ("overdamping", od),
              ("tau_hold", 2 * (2 if cfg.hold_acceleration_gain is not None else 1) * nS
               if cfg.hold_torque_rows else 0),
-             ("engaged", nS if cfg.engagement_floor is not None else 0)],
+             ("engaged", nS if cfg.engagement_floor is not None else 0),
+             ("change", 4 * nch)],
             build_id)
         sK, sB = cfg.k_scale, cfg.b_scale
         iS = np.arange(nS)
@@ -162,6 +164,15 @@ class _Program(QpProgram):
             self.A[r, self.k_cols] = -cfg.overdamping_ratio * sK
             self.A[r, self.b_cols] = sB
             self.lb[r] = 0.0
+        if nch:  # dk -+ (K - K_prev) / K_n >= 0, db likewise (bounds set per tick)
+            r = self.ineq("change").start + iS
+            for m, (cols, col_s, sc, nrm) in enumerate(
+                    ((self.k_cols, self.var("dk").start + iS, sK, o.k_norm),
+                     (self.b_cols, self.var("db").start + iS, sB, o.b_norm))):
+                for side, sign in enumerate((1.0, -1.0)):
+                    rows = r + (2 * m + side) * nS
+                    self.A[rows, col_s] = 1.0
+                    self.A[rows, cols] = -sign * sc / nrm
         if nNS and not reduced:
             self.lb[self.ineq("ns")] = o.tau_lo_NS
             self.ub[self.ineq("ns")] = o.tau_hi_NS
@@ -193,6 +204,9 @@ class _Program(QpProgram):
         dg[ib] += 2.0 * cfg.gain_weight * sB * sB
         if slack:
             dg[self.var("slack")] += 2.0 * cfg.contact_velocity_slack_weight
+        if nch:
+            self.xl[self.var("dk")] = 0.0
+            self.xl[self.var("db")] = 0.0
         self.dg = dg
         self.M = np.zeros((nv, self.n)) if reduced else None
         self.m0 = np.zeros(nv) if reduced else None
@@ -423,6 +437,7 @@ class GainQp:
             add_task_costs(prog, terms, None, None, prog.var("qdd"))
         prog.Q[prog.diag] += prog.dg
         self._gain_rate_cost(prog)
+        self._gain_change_cost(prog)
         if not prog.finite():
             return self._fail("nan_input", t0, program_built=built, program_id=prog.build_id)
         prog.push()
@@ -565,6 +580,24 @@ class GainQp:
         prog.bq[prog.var("k")] -= 2.0 * wr * ck * kp
         prog.bq[prog.var("b")] -= 2.0 * wr * cb * bp
         prog.c0 += wr * float(kp @ kp + bp @ bp)
+
+    def _gain_change_cost(self, prog) -> None:
+        """w_c sum(|K - K_prev| / K_n + |B - B_prev| / B_n) through the slacks dk, db of
+        the rows dk -+ (K - K_prev) / K_n >= 0 (off, -inf, until there is a previous
+        tick)."""
+        wc = self.config.gain_change_weight
+        if not wc > 0:
+            return
+        rows = prog.ineq("change")
+        prog.bq[prog.var("dk")] += wc
+        prog.bq[prog.var("db")] += wc
+        if self.K_prev is None:
+            prog.lb[rows] = -np.inf
+            return
+        nS, r0 = self.nS, rows.start
+        kp, bp = self.K_prev / self.k_norm, self.B_prev / self.b_norm
+        for m, prev in enumerate((-kp, kp, -bp, bp)):
+            prog.lb[r0 + m * nS:r0 + (m + 1) * nS] = prev
 
     def _solution(self, prog, xs, status, optimal_cost, H, C, JtG, eS, edS, common, t0):
         cfg = self.config

@@ -713,3 +713,29 @@ def test_com_task_acts_the_same_in_both_formulations():
     kp = 10.0
     a_star = kp * (target - com) - 2.0 * np.sqrt(kp) * (Jcom @ case.plant.GetVelocities(case.ctx))
     assert np.linalg.norm(a_com - a_star) < 0.9 * np.linalg.norm(a_free - a_star)
+
+
+@pytest.mark.parametrize("formulation", ["full", "reduced"])
+def test_gain_change_term_holds_gains_exactly_unless_moving_them_pays(formulation):
+    """The L1 gain-change term (gain_change_weight): at the second tick the gains that
+    were in use stay exactly at the first tick's values unless the tasks pay for the
+    change, where the quadratic term of the same weight (and no term) moves every one of
+    them a little; the first tick, with no previous gains, is the QP without the term."""
+    a = biped_case(seed=6)
+    b = biped_case(a.plant, seed=7)
+    held = {}
+    first = {}
+    for name, extra in (("free", {}), ("quadratic", {"gain_rate_weight": 1e3}),
+                        ("l1", {"gain_change_weight": 1e3})):
+        qp = make_gain_qp(a.plant, HardCfg(formulation=formulation, **extra), a.selected)
+        sa = qp.solve(a.ctx, a.points, a.q_ref, a.v_ref, a.q_posture)
+        sb = qp.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
+        assert sa.success and sb.success, (name, sa.status, sb.status)
+        check_solution(b, qp, sb)
+        ga, gb = np.concatenate([sa.K_S, sa.B_S]), np.concatenate([sb.K_S, sb.B_S])
+        used = ga > 0.1
+        held[name] = int(np.count_nonzero(np.abs(gb - ga)[used] < 1e-6 * (1 + ga[used])))
+        first[name] = sa.tau_S
+    np.testing.assert_allclose(first["l1"], first["free"], rtol=1e-3, atol=1e-3)
+    assert held["free"] == 0 and held["quadratic"] == 0, held
+    assert held["l1"] >= 3, held

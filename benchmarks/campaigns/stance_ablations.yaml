@@ -94,3 +94,53 @@ stance_foot_task:
       base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
       base_speed: {uniform: [0.0, 0.8]}
       base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
+# The stance's torso-upright task an order of magnitude below its CoM task (torso_weight 1
+# against com_weight 10, instead of 10 and 10): balance first, as a whole-body controller's
+# task priorities would have it:
+#   fall-diagram sweep benchmarks/campaigns/stance_ablations.yaml --campaign stance_torso_weight --workers 2 --out out/stance_torso_weight
+stance_torso_weight:
+  methods: [adaptive]
+  duration: 7.0
+  run_time_limit: 600.0
+  families:
+  - name: drops
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 100
+    seed: 1
+    set: {controller.adaptive.stance.torso_weight: 1.0}
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
+# The same choice on 60 drops the suite does not have (the drops family's distribution,
+# another seed), stiff and adaptive, the defaults and torso_weight 1 (stiff's runs are the
+# same in both families: the stance acts in the adaptive method only):
+#   fall-diagram sweep benchmarks/campaigns/stance_ablations.yaml --campaign stance_torso_weight_heldout --workers 2 --out out/stance_torso_weight_heldout
+stance_torso_weight_heldout:
+  methods: [stiff, adaptive]
+  duration: 7.0
+  run_time_limit: 600.0
+  families:
+  - name: defaults
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 60
+    seed: 11
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
+  - name: torso_weight_1
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 60
+    seed: 11
+    set: {controller.adaptive.stance.torso_weight: 1.0}
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}

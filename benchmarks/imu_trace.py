@@ -3,14 +3,17 @@
     python benchmarks/imu_trace.py scenarios/push_forward.yaml \
         --set push_azimuth_deg=180 --set push_force=200 \
         --methods stiff,adaptive --from 0.919 --to 0.927 --joints L_SHOULDER_P,L_ELBOW_P
+    python benchmarks/imu_trace.py scenarios/push_forward.yaml --set push_force=200 --stops
 
 Runs the scenario once per method (recording off; `--set KEY=VALUE` as `fall-diagram
 sweep --set`, or on a campaign run's `scenario.yaml`) and prints, for every logged plant
 step in [--from, --to]: the waist accelerometer's reading (x, y, z in the waist frame, and
 its magnitude), the largest normal contact force and on which body, and each joint's
 commanded (unclipped) PD torque and stiffness K. Then, per method, the run's 10 ms IMU
-peaks along z and as a magnitude (docs/campaigns.md). Used for "The pushes' 10 ms peak"
-in docs/reproduction.md.
+peaks along z and as a magnitude (docs/campaigns.md). With --stops, every stop arrival
+(docs/campaigns.md) with its time, joint, limit and speed, and whether it came before the
+landing. Used for "The pushes' 10 ms peak" and "Stops in the pre-impact stage" in
+docs/reproduction.md.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from stage_probe import load  # noqa: E402
 
+from fall_diagram.metrics import stop_arrivals  # noqa: E402
 from fall_diagram.simulate import run  # noqa: E402
 
 
@@ -34,8 +38,9 @@ def main() -> None:
     p.add_argument("scenario", type=Path)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--methods", default="stiff,adaptive")
-    p.add_argument("--from", dest="t0", type=float, required=True)
-    p.add_argument("--to", dest="t1", type=float, required=True)
+    p.add_argument("--from", dest="t0", type=float, default=None)
+    p.add_argument("--to", dest="t1", type=float, default=None)
+    p.add_argument("--stops", action="store_true", help="list the stop arrivals")
     p.add_argument("--joints", default="")
     p.add_argument("--duration", type=float, default=None)
     args = p.parse_args()
@@ -46,7 +51,22 @@ def main() -> None:
         idx = [robot.motor(j) for j in joints]
         names = robot.contact_force_names
         t = logs["t"]
-        print(f"== {method}: first impact {m['first_impact_body']} at {m['impact_time_s']} s")
+        print(f"== {method}: first impact {m['first_impact_body']} at {m['impact_time_s']} s, "
+              f"landing at {m['landing_time_s']} s")
+        if args.stops:
+            x = logs["state"]
+            q = np.array([robot.joint_positions(s) for s in x])
+            v = np.array([robot.joint_velocities(s) for s in x])
+            landing = m["landing_time_s"] if m["landing_time_s"] is not None else np.inf
+            for k, j, speed in stop_arrivals(q, v, robot.lower, robot.upper):
+                limit = "upper" if robot.upper[j] - q[k, j] < q[k, j] - robot.lower[j] \
+                    else "lower"
+                when = "before" if t[k] < landing else "after"
+                print(f"stop arrival: {robot.motors[j]} at {t[k]:.3f} s, {limit} limit, "
+                      f"{speed:.2f} rad/s ({when} the landing)")
+        if args.t0 is None or args.t1 is None:
+            print()
+            continue
         print("| t (s) | IMU x, y, z (m/s²) | magnitude | largest contact force (N) | "
               + " | ".join(f"{j} τ (N m), K" for j in joints) + " |")
         print("|---|---|---|---|" + "---|" * len(joints))

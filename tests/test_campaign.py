@@ -1,10 +1,12 @@
 """Campaigns end to end: the smoke campaign on the local pool and on Ray, resume, failures.
 
-The smoke campaign (scenarios/campaigns/smoke.yaml, 8 runs) runs three times in this module:
-once through the command line with 2 local workers, once more through the API (the rows
-must be identical), once on a real local Ray instance (the same rows again).
+The smoke campaign (scenarios/campaigns/smoke.yaml, 8 runs) runs twice in full in this
+module: once through the command line with 2 local workers, and once more, on a real local
+Ray instance where Ray is installed and else through the API on the local pool; the rows
+must be identical.
 """
 
+import importlib.util
 import json
 import math
 import os
@@ -122,21 +124,21 @@ def test_a_campaign_run_is_the_same_as_fall_diagram_run(smoke_local, tmp_path):
     assert direct["first_impact_body"] is not None  # the run reached its impacts
 
 
-def test_the_same_campaign_gives_identical_rows(smoke_local, tmp_path):
-    run_campaign(load_campaign(SMOKE), tmp_path, LocalEngine(2), stream=None)
+def test_a_second_run_of_the_campaign_gives_identical_rows(smoke_local, tmp_path):
+    """The smoke campaign again, in other processes: on Ray where it is installed (so
+    the Ray engine gives the local pool's rows), else on the local pool (one of the two
+    suffices for the determinism check, and each costs a whole campaign)."""
+    if importlib.util.find_spec("ray") is None:
+        run_campaign(load_campaign(SMOKE), tmp_path, LocalEngine(2), stream=None)
+        engine = "local"
+    else:
+        proc = cli("sweep", SMOKE, "--backend", "ray", "--workers", 2, "--out", tmp_path)
+        assert "on ray with 2 workers" in proc.stderr
+        engine = "ray"
     first = science(pd.read_parquet(smoke_local / "results.parquet"))
     second = science(pd.read_parquet(tmp_path / "results.parquet"))
     pd.testing.assert_frame_equal(first, second)
-
-
-def test_ray_engine_gives_the_same_rows(smoke_local, tmp_path):
-    pytest.importorskip("ray")
-    proc = cli("sweep", SMOKE, "--backend", "ray", "--workers", 2, "--out", tmp_path)
-    assert "on ray with 2 workers" in proc.stderr
-    local = science(pd.read_parquet(smoke_local / "results.parquet"))
-    ray = science(pd.read_parquet(tmp_path / "results.parquet"))
-    pd.testing.assert_frame_equal(local, ray)
-    assert json.loads((tmp_path / "manifest.json").read_text())["engine"] == "ray"
+    assert json.loads((tmp_path / "manifest.json").read_text())["engine"] == engine
 
 
 def test_resume_runs_only_the_missing_runs(tmp_path):

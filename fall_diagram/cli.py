@@ -23,6 +23,9 @@ TABLE = (
     ("peak_imu_accel_z_filtered_mps2", "peak a_z 10 ms avg (m/s²)", "{:.0f}"),
     ("peak_imu_jerk_mps3", "peak jerk (m/s³)", "{:.0f}"),
     ("peak_imu_accel_z_filtered_after_10ms_mps2", "peak a_z avg, from impact+10 ms", "{:.0f}"),
+    ("peak_imu_accel_filtered_norm_mps2", "peak |a| 10 ms avg (m/s²)", "{:.0f}"),
+    ("peak_imu_accel_filtered_norm_after_10ms_mps2", "peak |a| avg, from impact+10 ms",
+     "{:.0f}"),
     ("peak_imu_jerk_after_10ms_mps3", "peak jerk, from impact+10 ms", "{:.0f}"),
     ("knee_margin", "min R/L knee margin (rad)", "{:.3f}"),
     ("min_joint_limit_margin_rad", "min joint margin (rad)", "{:.3f}"),
@@ -99,7 +102,9 @@ def _summary(m: dict) -> str:
         first,
         f"  peak IMU a_z {_f(m['peak_imu_accel_z_mps2'], '.0f')} m/s^2 "
         f"(10 ms avg {_f(m['peak_imu_accel_z_filtered_mps2'], '.0f')}, after the first 10 ms "
-        f"{_f(m.get('peak_imu_accel_z_filtered_after_10ms_mps2'), '.0f')}), "
+        f"{_f(m.get('peak_imu_accel_z_filtered_after_10ms_mps2'), '.0f')}; magnitude, 10 ms avg "
+        f"{_f(m.get('peak_imu_accel_filtered_norm_mps2'), '.0f')}, after the first 10 ms "
+        f"{_f(m.get('peak_imu_accel_filtered_norm_after_10ms_mps2'), '.0f')}), "
         f"peak jerk {_f(m['peak_imu_jerk_mps3'], '.0f')} m/s^3",
         f"  min joint-limit margin {m['min_joint_limit_margin_rad']:.3f} rad "
         f"({m['min_joint_limit_margin_joint']}), time at a limit {m['time_at_joint_limit_s']:.3f} s, "

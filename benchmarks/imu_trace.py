@@ -55,8 +55,8 @@ def main() -> None:
               f"landing at {m['landing_time_s']} s")
         if args.stops:
             x = logs["state"]
-            q = np.array([robot.joint_positions(s) for s in x])
-            v = np.array([robot.joint_velocities(s) for s in x])
+            q = x[:, robot.q_index]  # as fall_diagram.metrics reads them
+            v = x[:, robot.plant.num_positions() + robot.v_index]
             landing = m["landing_time_s"] if m["landing_time_s"] is not None else np.inf
             for k, j, speed in stop_arrivals(q, v, robot.lower, robot.upper):
                 limit = "upper" if robot.upper[j] - q[k, j] < q[k, j] - robot.lower[j] \

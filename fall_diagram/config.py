@@ -83,7 +83,7 @@ class GainQpConfig(QpSolverConfig):
     # joint); 0 = off. Unlike the quadratic term it leaves a gain exactly where it was
     # unless moving it is worth more than w_c per unit of its range (beyond the paper; an
     # ablation, off by default: DAQP needs about 4 x the iterations, docs/reproduction.md,
-    # "Gain reversals").
+    # "Gain reversals in the pushes").
     gain_change_weight: float = 0.0
     # Rows that keep the PD torque within the limits at the end of the hold too: with the
     # errors predicted one hold ahead, e + edot T and edot - qdd_prev T (qdd_prev: the

@@ -112,9 +112,9 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     # jerk of the 10 ms average: a per-sample derivative would mostly measure the step
     jerk = np.gradient(a_f, dt, axis=0) if len(t) > 2 else np.zeros_like(a_f)
     m["peak_imu_jerk_mps3"] = float(np.max(np.linalg.norm(jerk, axis=1)))
-    # The same peaks from 10 ms after the first impact on: the foot's stop on its pad in
-    # the first milliseconds is the same for every method (no gain acts before the first
-    # tick), and it dominates the peaks above.
+    # The same peaks from 10 ms after the first impact on: the first plant steps of an
+    # impact are the same for every method (no gain acts before the impact-triggered
+    # tick), and in a drop the foot's stop on its pad dominates the peaks above.
     m["peak_imu_accel_z_filtered_after_10ms_mps2"] = None
     m["peak_imu_accel_filtered_norm_after_10ms_mps2"] = None
     m["peak_imu_jerk_after_10ms_mps3"] = None

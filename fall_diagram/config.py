@@ -547,6 +547,16 @@ class AdaptiveConfig:
     # gains (beyond the paper, which does not say; the held gains of a hand that left the
     # floor exceeded the torque limits in the push falls). false: hold them.
     airborne_qp: bool = True
+    # The gain QP's contact normals: "up", world up for every contact (the default), or
+    # "surface", the normal of the environment face each touching body is on (the floor,
+    # a box's side or top; docs/method.md, "The adaptive-gains controller"). "up" is wrong
+    # on a wall (its friction cone lets the wall carry the hand's weight, its one-sided
+    # velocity row bounds the hand's vertical speed instead of its speed into the wall),
+    # but over the suite's wall falls "surface" lets the QP's torso-upright and CoM tasks
+    # push the robot off the wall: 4 fewer head contacts, a 10 ms IMU median above stiff's
+    # (docs/reproduction.md, "Contact normals on walls"). Floor-only falls are the same
+    # with either.
+    contact_normals: str = "up"
     # Motors that keep the stiff gains after an impact although their chain is selected
     # (beyond the paper). A sole's ankle joints carry the moment with which the floor
     # rights the body when a foot lands on an edge: compliant, they let the body keep

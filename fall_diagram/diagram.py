@@ -269,6 +269,21 @@ def _add_environment(plant: MultibodyPlant, scenario: Scenario) -> list:
     return surfaces
 
 
+def contact_surfaces(scenario: Scenario) -> list:
+    """Every face a body can touch: the floor and each box's faces but its bottom (the
+    landing surfaces are only the faces offered to the search). The post-impact QP takes
+    a touching body's contact normal from the face it is on (`surface_touched`)."""
+    env = scenario.environment
+    h = env.floor_half_size
+    out = [Surface.from_rectangle(
+        "floor", [0.0, 0.0, env.floor_height], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 2 * h, 2 * h,
+        env.floor_friction)]
+    for box in env.boxes:
+        out += box_surfaces(box.name, RigidTransform(RollPitchYaw(box.rpy), box.center),
+                            box.size, box.friction)
+    return out
+
+
 def initial_state(robot: Robot, scenario: Scenario) -> np.ndarray:
     """Robot state at release: joint posture, base pose with the lowest sole point at the
     drop height, base velocity."""
@@ -373,6 +388,10 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
                 ">= 0, and 0 <= limit_safety_distance < limit_interaction_distance (got "
                 f"{a.limit_damper_weight}, {a.limit_safety_distance}, "
                 f"{a.limit_interaction_distance})")
+        if a.contact_normals not in ("up", "surface"):
+            raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive."
+                                "contact_normals must be 'up' or 'surface', not "
+                                f"'{a.contact_normals}'")
         if a.limit_damper_joints not in ("all", "selected"):
             raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive."
                                 "limit_damper_joints must be 'all' or 'selected', not "
@@ -394,7 +413,9 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
                              a.com_task, a.torso_weight, a.torso_kp, a.impact_window,
                              a.stiff_motors, a.torque_guard, a.airborne_qp,
                              limit_damper=(a.limit_damper_weight, a.limit_interaction_distance,
-                                           a.limit_safety_distance, a.limit_damper_joints))
+                                           a.limit_safety_distance, a.limit_damper_joints),
+                             contact_surfaces=(contact_surfaces(scenario)
+                                               if a.contact_normals == "surface" else ()))
     raise ScenarioError(f"unknown method '{method}'")
 
 

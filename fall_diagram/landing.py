@@ -281,6 +281,19 @@ def closest_point(surface: Surface, p_W) -> np.ndarray:
     return C[int(np.argmin(np.linalg.norm(C - q, axis=1)))].copy()
 
 
+def surface_touched(surfaces: Sequence[Surface], p_W, reach: float = 0.1) -> Surface | None:
+    """The surface a contact at ``p_W`` is on: the one whose polygon is nearest to the
+    point, if it is within ``reach`` (m); None otherwise. The post-impact QP takes its
+    normal as the contact's (a hand on a wall is pushed horizontally, not up)."""
+    p = _vec3(p_W, "point")
+    best, best_d = None, float(reach)
+    for s in surfaces:
+        d = float(np.linalg.norm(closest_point(s, p) - p))
+        if d <= best_d:
+            best, best_d = s, d
+    return best
+
+
 # --- the falling stick (IV-B) ------------------------------------------------------------
 
 

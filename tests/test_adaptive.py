@@ -140,6 +140,47 @@ def test_qp_contacts_are_the_impacted_bodies_predefined_points():
     assert QP_STATUS.get(s, "num_contacts").max() == 8
 
 
+def test_a_hand_on_a_wall_gets_the_walls_normal_in_the_gain_qp():
+    """With contact_normals "surface" the gain QP's contact normal is the touched face's:
+    a hand against a wall is
+    pushed horizontally (its friction cone about the wall's normal, its one-sided
+    velocity row into the wall), a sole on the floor upwards. A wall placed where the
+    right hand is in the initial posture, 3 cm ahead of it."""
+    from fall_diagram.diagram import MakeFallDiagram
+    from fall_diagram.scenario import load_scenario
+
+    def build(wall_x, normals="surface"):
+        sc = load_scenario("scenarios/fall_wall.yaml")
+        sc.environment.boxes[0].center = [wall_x, 0.0, 1.0]
+        sc.controller.adaptive.contact_normals = normals
+        fall = MakeFallDiagram(sc, method="adaptive")
+        ctx = fall.plant.CreateDefaultContext()
+        fall.plant.SetPositionsAndVelocities(ctx, fall.robot.model_instance, fall.x0)
+        return fall, ctx
+
+    fall, ctx = build(3.0)
+    names = [b.name for b in fall.robot.impact_bodies]
+    hand, sole = names.index("r_hand"), names.index("r_sole")
+    X = fall.robot.body(fall.robot.impact_bodies[hand].body).EvalPoseInWorld(ctx)
+    p_hand = X.multiply(np.mean([p.p_BC for p in fall.gains.contact_points[hand]], axis=0))
+    assert p_hand[2] > 0.3  # in the air: no face within reach, world up
+    np.testing.assert_allclose(fall.gains.touching_points(ctx, [hand])[0].normal_W, [0, 0, 1])
+    # the wall's back face (it is 0.1 m thick) 3 cm ahead of the hand's contact point
+    fall, ctx = build(p_hand[0] + 0.03 + 0.05)
+    points = fall.gains.touching_points(ctx, [hand, sole])
+    n_hand = [p.normal_W for p in points if p.body_name == fall.gains.contact_points[hand][0]
+              .body_name]
+    n_sole = [p.normal_W for p in points if p.body_name == fall.gains.contact_points[sole][0]
+              .body_name]
+    assert len(n_hand) == len(fall.gains.contact_points[hand]) and len(n_sole) == 4
+    np.testing.assert_allclose(n_hand, [[-1.0, 0.0, 0.0]] * len(n_hand), atol=1e-12)
+    np.testing.assert_allclose(n_sole, [[0.0, 0.0, 1.0]] * 4, atol=1e-12)
+    # the default, "up": world up at the wall too
+    fall, ctx = build(p_hand[0] + 0.03 + 0.05, "up")
+    np.testing.assert_allclose([p.normal_W for p in fall.gains.touching_points(ctx, [hand])],
+                               [[0.0, 0.0, 1.0]] * len(n_hand))
+
+
 def test_fig5_knee_damping_rises_then_drops_to_zero_when_the_knee_turns():
     """The paper's Fig. 5: right after the impact the knee's error is ~0 and its velocity
     large, so the QP uses B; when the knee stops flexing and turns (its velocity changes

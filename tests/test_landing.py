@@ -20,6 +20,7 @@ from fall_diagram.landing import (
     nearest_foot_base_point,
     plan_landing,
     plan_landing_from_points,
+    surface_touched,
 )
 
 from fall_diagram.layouts import FALL_STATE, LANDING_HAND  # noqa: E402
@@ -174,6 +175,25 @@ def test_box_surfaces_outward_normals():
     assert len(box_surfaces("b", np.eye(4), size, faces=("bottom",))) == 1
     with pytest.raises(ValueError):  # clockwise polygon
         Surface("cw", top.vertices_W[::-1], top.normal_W)
+
+
+def test_surface_touched_is_the_nearest_face_within_reach():
+    """A contact's face: the nearest polygon within reach, so a hand at a wall's side gets
+    the wall's horizontal normal and a hand on the floor at its foot the floor's."""
+    floor = rect("floor", -5, 5, -5, 5, 0.0)
+    X = np.eye(4)
+    X[:3, 3] = [0.85, 0.0, 1.0]
+    wall = box_surfaces("wall", X, [0.1, 3.0, 2.0])
+    faces = [floor] + wall
+    on_wall = surface_touched(faces, [0.77, 0.1, 1.1])  # 3 cm off the back face, at 1.1 m
+    assert on_wall.name == "wall/back"
+    np.testing.assert_allclose(on_wall.normal_W, [-1.0, 0.0, 0.0], atol=1e-12)
+    assert surface_touched(faces, [0.5, 0.0, 0.03]).name == "floor"
+    # in the corner the nearer plane wins
+    assert surface_touched(faces, [0.78, 0.0, 0.05]).name == "wall/back"
+    assert surface_touched(faces, [0.6, 0.0, 0.02]).name == "floor"
+    assert surface_touched(faces, [0.5, 0.0, 0.5]) is None  # nothing within 0.1 m
+    assert surface_touched(faces, [0.5, 0.0, 0.5], reach=0.4).name == "wall/back"  # 0.3 m
 
 
 # --- selection ----------------------------------------------------------------------------

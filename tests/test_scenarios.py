@@ -106,6 +106,7 @@ def test_joint_outside_limits_is_reported(tmp_path):
     ("{adaptive: {torque_guard: -1.0}}", "torque_guard must be > 0"),
     ("{adaptive: {limit_safety_distance: 0.5}}", "limit_safety_distance < limit_interaction"),
     ("{adaptive: {limit_damper_joints: some}}", "limit_damper_joints must be 'all' or"),
+    ("{adaptive: {contact_normals: wall}}", "contact_normals must be 'up' or 'surface'"),
 ])
 def test_adaptive_settings_are_checked(tmp_path, controller, expected):
     from fall_diagram.diagram import MakeFallDiagram

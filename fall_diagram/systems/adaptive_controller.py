@@ -8,7 +8,9 @@ from pydrake.systems.framework import EventStatus
 
 from fall_diagram.config import GainQpConfig
 from fall_diagram.gain_qp import GainQp
+from fall_diagram.landing import surface_touched
 from fall_diagram.layouts import QP_STATUS
+from fall_diagram.qp_core import ContactPoint
 from fall_diagram.robot import Robot
 from fall_diagram.systems.gain_controllers import CommandSelector, GainController
 from fall_diagram.tasks import JointLimitDamperTask, VectorOrientationTask
@@ -68,7 +70,7 @@ class AdaptiveGains(GainController):
                  torso_weight: float = 0.0, torso_kp: float = 50.0,
                  impact_window: float = 0.0, stiff_motors=(),
                  torque_guard: float | None = None, airborne_qp: bool = True,
-                 limit_damper=(0.0, 0.2, 0.05, "all")):
+                 limit_damper=(0.0, 0.2, 0.05, "all"), contact_surfaces=()):
         super().__init__(robot, kp_stiff, kd_stiff, period, impact_tick_step, impact_window)
         self._guard = None if torque_guard is None or not impact_tick_step else float(
             torque_guard)
@@ -116,6 +118,10 @@ class AdaptiveGains(GainController):
         self.DeclareStateOutputPort("qp_status", self._status_index)
         self._qps: dict[tuple[int, ...], GainQp] = {}  # one QP per selected set S
         self.contact_points = [robot.contact_points(k) for k in range(len(robot.impact_bodies))]
+        # the environment's faces: a touching body's contact normal is its face's (none,
+        # contact_normals "up": every normal is world up, the floor's)
+        self._surfaces = list(contact_surfaces)
+        self._impact_bodies = [robot.body(b.body) for b in robot.impact_bodies]
         # each actuator's velocity index (for the accelerations of the hold rows)
         self._act_v = np.array([robot.plant.get_joint_actuator(JointActuatorIndex(i)).joint()
                                 .velocity_start() for i in range(nu)], dtype=int)
@@ -238,7 +244,7 @@ class AdaptiveGains(GainController):
         mask = np.zeros(robot.nu)
         mask[sel] = 1.0
         guarded.SetFromVector(mask)
-        points = [p for k in in_contact for p in self.contact_points[k]]
+        points = self.touching_points(kinematics.context, in_contact)
         solution = None
         airborne = not points  # the chains bounced off: no contact for the QP
         if kinematics.finite and (points or self._airborne_qp):  # else: hold, no failure
@@ -279,6 +285,26 @@ class AdaptiveGains(GainController):
         discrete_state.get_mutable_vector(self._last_kp_index).SetFromVector(last_kp)
         discrete_state.get_mutable_vector(self._last_kd_index).SetFromVector(last_kd)
         return kp, kd
+
+    def touching_points(self, ctx, in_contact: list[int]) -> list[ContactPoint]:
+        """The contact points of the touching impact bodies, each body's with the normal of
+        the face it is on (`landing.surface_touched` at the centroid of its points; world
+        up where no face is within reach)."""
+        points = []
+        for k in in_contact:
+            mine = self.contact_points[k]
+            if not self._surfaces or not mine:
+                points += mine
+                continue
+            X = self._impact_bodies[k].EvalPoseInWorld(ctx)
+            centroid = X.multiply(np.mean([p.p_BC for p in mine], axis=0))
+            surface = surface_touched(self._surfaces, centroid)
+            if surface is None:
+                points += mine
+                continue
+            n = surface.normal_W.tolist()
+            points += [ContactPoint(p.body_name, list(p.p_BC), n) for p in mine]
+        return points
 
     def _com_target(self, kinematics, in_contact: list[int]):
         """CoM set-point (paper eq. 14's CoM task): horizontally over the centre of the

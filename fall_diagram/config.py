@@ -232,6 +232,12 @@ class PreImpactQpConfig(QpSolverConfig):
 class ReshapingConfig:
     # Run the pre-impact stage after a detected fall (all methods: it precedes the gains).
     enabled: bool = True
+    # A corner of a touching sole is one of the pre-impact QP's contacts while it is closer
+    # to the floor than this (m; its pad's bottom, negative when the pad is compressed). At
+    # 0.002 an unloaded heel still counts while the foot starts tipping over its toes, and
+    # the QP plans heel forces that the compliant pads cannot give (docs/reproduction.md,
+    # "Where the pushes' stop arrivals come from").
+    sole_corner_contact_height: float = 0.002
     # Fall type: None = the nearer of front and back (paper IV-C.1, Fig. 3); True = front;
     # False = back.
     front: Optional[bool] = None

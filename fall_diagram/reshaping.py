@@ -28,21 +28,20 @@ from fall_diagram.tasks import (
     vector_orientation_targets,
 )
 
-# A sole corner counts as touching when this close to the floor (m).
-CORNER_CONTACT_HEIGHT = 0.002
-
 
 def touching_sole_points(robot, ctx, sole_points: dict[int, list[ContactPoint]],
-                         soles_touching: list[int], floor_height: float) -> list[ContactPoint]:
-    """The corners of the touching soles that are on the floor now (a foot that tips over
-    its toes keeps only its toe corners: a QP must not hold the heels)."""
+                         soles_touching: list[int], floor_height: float,
+                         contact_height: float) -> list[ContactPoint]:
+    """The corners of the touching soles that are on the floor now, closer to it than
+    contact_height (a foot that tips over its toes keeps only its toe corners: a QP must
+    not hold the heels)."""
     plant = robot.plant
     points = []
     for k in soles_touching:
         for p in sole_points.get(k, []):
             frame = plant.GetFrameByName(p.body_name, robot.model_instance)
             p_W = frame.CalcPoseInWorld(ctx) @ np.asarray(p.p_BC)
-            if p_W[2] - floor_height < CORNER_CONTACT_HEIGHT:
+            if p_W[2] - floor_height < contact_height:
                 points.append(p)
     return points
 
@@ -237,7 +236,7 @@ class Reshaper:
     def touching_points(self, ctx, soles_touching: list[int]) -> list[ContactPoint]:
         """The sole corners of the touching soles that are on the floor now."""
         return touching_sole_points(self.robot, ctx, self.sole_points, soles_touching,
-                                    self.floor_height)
+                                    self.floor_height, self.config.sole_corner_contact_height)
 
     def step(self, kinematics, d_f: np.ndarray, plan, soles_touching: list[int],
              query_object=None, released_motors=()):

@@ -172,7 +172,7 @@ FAILURES = """
 failures:
   methods: [adaptive]
   duration: {duration}
-  run_time_limit: 2.0
+  run_time_limit: 4.0
   families:
   - name: fine            # stands, at rest after 0.2 s: finishes well inside the limit
     scenario: {{file: {push}}}
@@ -183,9 +183,9 @@ failures:
   - name: diverges        # a push of 1e300 N: the state becomes non-finite
     scenario: {{file: {push}}}
     set: {{push_force: 1.0e+300, push_start: 0.05}}
-  - name: slow            # a whole fall: takes longer than the 2 s limit
-    scenario: {{file: {push}}}
-    set: {{push_force: 250.0}}
+  - name: slow            # a whole fall, 6 s of it: takes longer than the 4 s limit
+    scenario: {{file: {push}}}   # (falls with the pre-impact stage run below real time)
+    set: {{push_force: 250.0, stop_at_rest.enabled: false}}
 """
 
 

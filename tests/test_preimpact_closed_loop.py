@@ -319,3 +319,25 @@ def test_a_diagonal_backward_push_the_floor_dampers_slow_the_head_down():
         without["landing_time_s"] + 0.5
     speed = with_dampers["head_impact_speed_mps"] if with_dampers["head_contact"] else 0.0
     assert speed < without["head_impact_speed_mps"], (speed, without["head_impact_speed_mps"])
+
+
+def test_sole_corners_count_as_contacts_within_the_contact_height():
+    """The pre-impact QP's sole contacts are the corners nearer the floor than
+    reshaping.sole_corner_contact_height: a standing robot's 8 corners (its pads' bottoms
+    at the floor), none once the robot is lifted by more than the height, all 8 again
+    with a height above the lift."""
+    from fall_diagram.diagram import MakeFallDiagram
+    from fall_diagram.reshaping import touching_sole_points
+
+    fall = MakeFallDiagram(load_scenario(SCENARIOS / "push_forward.yaml"), method="stiff")
+    robot, plant = fall.robot, fall.plant
+    soles = {k: robot.contact_points(k) for k, b in enumerate(robot.impact_bodies)
+             if b.name.endswith("sole")}
+    ctx = plant.CreateDefaultContext()
+    x = fall.x0.copy()
+    plant.SetPositionsAndVelocities(ctx, robot.model_instance, x)
+    assert len(touching_sole_points(robot, ctx, soles, list(soles), 0.0, 0.002)) == 8
+    x[6] += 0.001  # the floating base's z: the soles 1 mm above the floor
+    plant.SetPositionsAndVelocities(ctx, robot.model_instance, x)
+    assert len(touching_sole_points(robot, ctx, soles, list(soles), 0.0, 0.0)) == 0
+    assert len(touching_sole_points(robot, ctx, soles, list(soles), 0.0, 0.002)) == 8

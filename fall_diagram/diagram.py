@@ -252,10 +252,7 @@ def _add_environment(plant: MultibodyPlant, scenario: Scenario) -> list:
         "floor_visual",
         np.array([0.75, 0.75, 0.72, 1.0]),
     )
-    h = env.floor_half_size
-    surfaces = [Surface.from_rectangle(
-        "floor", [0.0, 0.0, env.floor_height], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 2 * h, 2 * h,
-        env.floor_friction)]
+    surfaces = [_floor_surface(env)]
     for box in env.boxes:
         X_WB = RigidTransform(RollPitchYaw(box.rpy), box.center)
         shape = Box(*box.size)
@@ -269,15 +266,19 @@ def _add_environment(plant: MultibodyPlant, scenario: Scenario) -> list:
     return surfaces
 
 
+def _floor_surface(env) -> Surface:
+    h = env.floor_half_size
+    return Surface.from_rectangle(
+        "floor", [0.0, 0.0, env.floor_height], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 2 * h, 2 * h,
+        env.floor_friction)
+
+
 def contact_surfaces(scenario: Scenario) -> list:
     """Every face a body can touch: the floor and each box's faces but its bottom (the
     landing surfaces are only the faces offered to the search). The post-impact QP takes
     a touching body's contact normal from the face it is on (`surface_touched`)."""
     env = scenario.environment
-    h = env.floor_half_size
-    out = [Surface.from_rectangle(
-        "floor", [0.0, 0.0, env.floor_height], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 2 * h, 2 * h,
-        env.floor_friction)]
+    out = [_floor_surface(env)]
     for box in env.boxes:
         out += box_surfaces(box.name, RigidTransform(RollPitchYaw(box.rpy), box.center),
                             box.size, box.friction)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from conftest import PAPER_QP, drop_run, drop_scenario
+from conftest import PAPER_QP, SCENARIOS, drop_run, drop_scenario
 from fall_diagram.layouts import QP_STATUS
 from fall_diagram.systems.adaptive_controller import AdaptiveGains
 from fall_diagram.systems.kinematics import Kinematics
@@ -142,15 +142,14 @@ def test_qp_contacts_are_the_impacted_bodies_predefined_points():
 
 def test_a_hand_on_a_wall_gets_the_walls_normal_in_the_gain_qp():
     """With contact_normals "surface" the gain QP's contact normal is the touched face's:
-    a hand against a wall is
-    pushed horizontally (its friction cone about the wall's normal, its one-sided
-    velocity row into the wall), a sole on the floor upwards. A wall placed where the
-    right hand is in the initial posture, 3 cm ahead of it."""
+    a hand against a wall is pushed horizontally (its friction cone about the wall's
+    normal, its one-sided velocity row into the wall), a sole on the floor upwards. A wall
+    placed where the right hand is in the initial posture, 3 cm ahead of it."""
     from fall_diagram.diagram import MakeFallDiagram
     from fall_diagram.scenario import load_scenario
 
     def build(wall_x, normals="surface"):
-        sc = load_scenario("scenarios/fall_wall.yaml")
+        sc = load_scenario(SCENARIOS / "fall_wall.yaml")
         sc.environment.boxes[0].center = [wall_x, 0.0, 1.0]
         sc.controller.adaptive.contact_normals = normals
         fall = MakeFallDiagram(sc, method="adaptive")

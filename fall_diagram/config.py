@@ -138,6 +138,14 @@ class GainQpConfig(QpSolverConfig):
     # these rows never fail a tick. None = off.
     engagement_floor: Optional[float] = None
     engagement_mode: str = "stiffness"
+    # The torques of the non-selected joints that solve() is given a PD model for (its
+    # pd_model argument: the joints' gains, on their references) stay within +-
+    # pd_model_band x their effort limit of that PD's torque at the tick (clipped to the
+    # limit), instead of anywhere in their effort box: the QP's prediction of how the body
+    # moves then has the torques those motors will give (beyond the paper, whose
+    # non-selected torques are free). A tick infeasible with the band solves again without
+    # it (the solution says so, `pd_model_dropped`).
+    pd_model_band: float = 0.1
     # Over-damping ratio c: B >= c K (s); None = off (the authors' later code: 0.1).
     overdamping_ratio: Optional[float] = None
     # Decision-variable scaling: k = K / k_scale (Nm/rad per unit).
@@ -309,7 +317,12 @@ class ReshapingConfig:
         ["R_KNEE_P_LINK_knee", "L_KNEE_P_LINK_knee"],
     ])
     # The pre-impact whole-body QP (docs/tasks.md); it runs at controller.control_period.
-    qp: PreImpactQpConfig = dc.field(default_factory=PreImpactQpConfig)
+    # Its joints stay 0.1 rad inside their limits (joint_limit_margin), so that the body
+    # lands with range left for the hands' impact to move them (at 0, the pushes landed
+    # with CHEST_P 0.05-0.1 rad from a stop and reached it in the first milliseconds;
+    # docs/reproduction.md, "Where the pushes' stop arrivals come from").
+    qp: PreImpactQpConfig = dc.field(
+        default_factory=lambda: PreImpactQpConfig(joint_limit_margin=0.1))
 
 
 def _default_plant_config() -> MultibodyPlantConfig:
@@ -586,6 +599,14 @@ class AdaptiveConfig:
     # iterates half as much in the forward push, docs/performance.md; over the fall suite
     # docs/reproduction.md, "Gain ablations").
     limit_damper_joints: str = "selected"
+    # The non-selected motors whose torque the gain QP takes as their PD's (within
+    # qp.pd_model_band of it) instead of free (beyond the paper): "none" (the paper),
+    # "unchained" (the motors on no chain: HRP-4's chest and neck, which carry the trunk
+    # when the hands land) or "non_selected" (every motor outside S that the stance does
+    # not drive). The joint-limit damper's "selected" joints include them
+    # (measured no better over the pushes: docs/reproduction.md, "Where the pushes' stop
+    # arrivals come from").
+    pd_model_joints: str = "none"
     # The adaptive-gains QP (paper eqs. 10-15, docs/gain_qp.md); it runs at
     # controller.control_period. Beyond the paper, on by default (docs/method.md, "The
     # torque over the hold, and no servo-off joint"; ablation: benchmarks/campaigns/
@@ -649,6 +670,18 @@ class ControllerConfig:
     # (docs/method.md, "Which contacts are impacts"). The paper's impact points are the
     # planned landing bodies; a foot re-touching while the robot tips over is not one.
     soles_support_until_landing: bool = True
+    # Which motors hold the posture of the step before the landing (the first impact of a
+    # body other than a sole), like a chain that has touched (q_ref frozen, v_ref 0, the
+    # stiff gains off the selected chains), instead of following the pre-impact stage,
+    # whose QP has only the soles as contacts and no longer predicts the body once the
+    # hands carry it: "none" (each motor follows the pre-impact stage until its own
+    # chain's impact; the default), "unchained" (the motors on no chain, which no impact
+    # releases: HRP-4's chest and neck) or "all" (every motor: the pre-impact stage ends
+    # there, and its head dampers with it). "unchained" halves the stop arrivals of the
+    # pushes and wall falls but raises the table falls' 10 ms IMU peak by a third (the
+    # trunk lands on the table as one rigid lever): docs/method.md, "The landing
+    # posture's margin, and the trunk after the landing".
+    freeze_at_landing: str = "none"
     # Default high gains (all methods before impact; non-selected joints after).
     stiff: GainTable = dc.field(default_factory=GainTable)
     oneshot: OneshotConfig = dc.field(default_factory=OneshotConfig)

@@ -397,6 +397,13 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
             raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive."
                                 "limit_damper_joints must be 'all' or 'selected', not "
                                 f"'{a.limit_damper_joints}'")
+        if a.pd_model_joints not in ("none", "unchained", "non_selected"):
+            raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive."
+                                "pd_model_joints must be 'none', 'unchained' or "
+                                f"'non_selected', not '{a.pd_model_joints}'")
+        if not a.qp.pd_model_band >= 0:
+            raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive.qp."
+                                f"pd_model_band must be >= 0, not {a.qp.pd_model_band}")
         if a.torque_guard is not None and step is None:
             raise ScenarioError(
                 f"scenario '{scenario.name}': controller.adaptive.torque_guard runs at plant "
@@ -416,7 +423,8 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
                              limit_damper=(a.limit_damper_weight, a.limit_interaction_distance,
                                            a.limit_safety_distance, a.limit_damper_joints),
                              contact_surfaces=(contact_surfaces(scenario)
-                                               if a.contact_normals == "surface" else ()))
+                                               if a.contact_normals == "surface" else ()),
+                             pd_model_joints=a.pd_model_joints)
     raise ScenarioError(f"unknown method '{method}'")
 
 
@@ -470,12 +478,16 @@ def MakeFallDiagram(
     kinematics = builder.AddNamedSystem("kinematics", RobotKinematics(robot.plant))
     builder.Connect(state, kinematics.GetInputPort("state"))
     kin = kinematics.GetOutputPort("kinematics")
+    if c.freeze_at_landing not in ("none", "unchained", "all"):
+        raise ScenarioError(f"scenario '{scenario.name}': controller.freeze_at_landing must "
+                            f"be 'none', 'unchained' or 'all', not '{c.freeze_at_landing}'")
     pd = builder.AddNamedSystem("pd_actuator", PdActuator.for_robot(robot))
     monitor = builder.AddNamedSystem(
         "impact_monitor",
         ImpactMonitor(robot, c.impact_force_threshold, dt, scene_graph.model_inspector(),
                       contact_plant=plant,
-                      soles_support_until_landing=c.soles_support_until_landing),
+                      soles_support_until_landing=c.soles_support_until_landing,
+                      freeze_at_landing=c.freeze_at_landing),
     )
     if sea is None:
         builder.Connect(state, pd.GetInputPort("state"))

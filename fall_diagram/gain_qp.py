@@ -14,6 +14,8 @@ coefficients lambda, by solving the QP of eqs. (10)-(15):
          H_S qdd + C_S - (J^T G)_S lambda = diag(e_S) K + diag(edot_S) B       (15)
          tau_lo_S <= diag(e_S) K + diag(edot_S) B <= tau_hi_S                  (12), (15)
          tau_lo_NS <= H_NS qdd + C_NS - (J^T G)_NS lambda <= tau_hi_NS         (15)
+         (narrowed to +- pd_model_band x effort around a PD's torque on the joints that
+         solve()'s pd_model gives gains for)
          (-vbar - V_c)/dT <= J_c qdd + Jdot_c v <= (vbar - V_c)/dT             (11)
          -qdd_bar <= qdd <= qdd_bar, lambda >= 0, K >= 0, B >= 0               (13)
          optional: K <= k_max, B <= b_max, B >= c K,
@@ -106,6 +108,7 @@ class GainQpSolution:
     program_id: int = -1  # identity of the cached program used (build counter)
     floor_dropped: bool = False  # the engagement floor was dropped to solve this tick
     hold_rows_dropped: bool = False  # the hold rows were dropped too
+    pd_model_dropped: bool = False  # the non-selected joints' PD band was dropped
 
 
 class _Program(QpProgram):
@@ -327,7 +330,8 @@ class GainQp:
         return sol
 
     def solve(self, plant_context, contact_points, q_ref, v_ref, q_posture,
-              com_target=None, gains_prev=None, tasks=(), hold=None) -> GainQpSolution:
+              com_target=None, gains_prev=None, tasks=(), hold=None,
+              pd_model=None) -> GainQpSolution:
         """One control tick at the state stored in plant_context.
 
         contact_points: sequence of ContactPoint. q_ref, v_ref, q_posture: per actuator
@@ -340,7 +344,11 @@ class GainQp:
         end of a hold of T s, the accelerations qdd_prev predicting edot's change, and
         optionally a third element, the measured accelerations per actuator that
         config.hold_acceleration_gain scales into the rows' uncertainty (None: those rows
-        are off this tick). Never raises.
+        are off this tick). pd_model: (kp, kd) per actuator, the gains of a PD on q_ref,
+        v_ref that drives a non-selected joint (NaN: a joint whose torque is free, as
+        everywhere without pd_model); that joint's torque stays within
+        config.pd_model_band x its effort of the PD's torque at this state (clipped to the
+        effort). Never raises.
         """
         t0 = time.perf_counter()
         self.num_ticks += 1
@@ -349,12 +357,12 @@ class GainQp:
                 self.K_prev = np.asarray(gains_prev[0], dtype=float).reshape(self.nS)
                 self.B_prev = np.asarray(gains_prev[1], dtype=float).reshape(self.nS)
             return self._solve(plant_context, contact_points, q_ref, v_ref, q_posture,
-                               com_target, t0, tasks, hold)
+                               com_target, t0, tasks, hold, pd_model)
         except Exception as exc:  # noqa: BLE001 - the caller keeps its last gains
             return self._fail(f"exception: {type(exc).__name__}: {exc}", t0)
 
     def _solve(self, ctx, contact_points, q_ref, v_ref, q_posture, com_target, t0,
-               extra_tasks=(), hold=None):
+               extra_tasks=(), hold=None, pd_model=None):
         cfg = self.config
         plant = self.plant
         na = self.na
@@ -409,6 +417,7 @@ class GainQp:
         e = q_ref - q[a.act_q]
         ed = v_ref - v[a.act_v]
         eS, edS = e[self.act_S], ed[self.act_S]
+        ns_lo, ns_hi, banded = self._ns_box(pd_model, e, ed)
         ekS, ebS = eS * cfg.k_scale, edS * cfg.b_scale
         prog.A[prog.tau_rows, prog.k_cols] = ekS
         prog.A[prog.tau_rows, prog.b_cols] = ebS
@@ -430,10 +439,10 @@ class GainQp:
         prog.bq[:] = 0.0
         prog.c0 = 0.0
         if self._reduced:
-            self._reduced_rows(prog, H, C, JtG, ekS, ebS, Acv, cv_lo, cv_hi)
+            self._reduced_rows(prog, H, C, JtG, ekS, ebS, Acv, cv_lo, cv_hi, ns_lo, ns_hi)
             add_task_costs(prog, terms, prog.M, prog.m0, slice(0, prog.n))
         else:
-            self._full_rows(prog, H, C, JtG, ekS, ebS, Acv, cv_lo, cv_hi)
+            self._full_rows(prog, H, C, JtG, ekS, ebS, Acv, cv_lo, cv_hi, ns_lo, ns_hi)
             add_task_costs(prog, terms, None, None, prog.var("qdd"))
         prog.Q[prog.diag] += prog.dg
         self._gain_rate_cost(prog)
@@ -448,20 +457,30 @@ class GainQp:
                       program_built=built, program_id=prog.build_id)
         status, xs = solve_program(self._solver, self._options, prog, cfg.warm_start,
                                    cfg.violation_tolerance, common)
-        # the rows beyond the paper never fail a tick: without the floor (it may force a
-        # torque the rest of the QP cannot carry), then without the hold rows too (two
+        # the rows beyond the paper never fail a tick: without the PD band of the
+        # non-selected joints (the effort box again), then without the floor (it may force
+        # a torque the rest of the QP cannot carry), then without the hold rows too (two
         # nearly equal rows per joint when the measured acceleration is ~0 can stall an
         # active-set solver), the tick is the paper's QP
-        for rows, flag in ((prog.ineq("engaged"), "floor_dropped"),
-                           (prog.ineq("tau_hold"), "hold_rows_dropped")):
+        for flag in ("pd_model_dropped", "floor_dropped", "hold_rows_dropped"):
             if xs is not None:
                 break
-            if rows.stop > rows.start:
+            if flag == "pd_model_dropped":
+                if not banded:
+                    continue
+                if self._reduced:
+                    self._ns_bounds_reduced(prog, self.tau_lo_NS, self.tau_hi_NS)
+                else:
+                    self._ns_rows_full(prog, C, self.tau_lo_NS, self.tau_hi_NS)
+            else:
+                rows = prog.ineq("engaged" if flag == "floor_dropped" else "tau_hold")
+                if rows.stop == rows.start:
+                    continue
                 prog.lb[rows], prog.ub[rows] = -np.inf, np.inf
-                prog.push()
-                status, xs = solve_program(self._solver, self._options, prog,
-                                           cfg.warm_start, cfg.violation_tolerance, common)
-                common[flag] = True
+            prog.push()
+            status, xs = solve_program(self._solver, self._options, prog,
+                                       cfg.warm_start, cfg.violation_tolerance, common)
+            common[flag] = True
         self.last_program = prog
         if xs is None:
             common.pop("optimal_cost", None)
@@ -470,7 +489,36 @@ class GainQp:
         return self._solution(prog, xs, status, optimal_cost, H, C, JtG, eS, edS, common, t0)
 
     # ---------------------------------------------------------------------------------
-    def _full_rows(self, prog, H, C, JtG, ekS, ebS, Acv, cv_lo, cv_hi) -> None:
+    def _ns_box(self, pd_model, e, ed):
+        """(lo, hi, banded): this tick's torque box of the non-selected joints, the effort
+        box, narrowed to +- pd_model_band x effort around the PD torque kp e + kd edot
+        (clipped to the effort) where pd_model gives a joint finite gains."""
+        lo, hi = self.tau_lo_NS, self.tau_hi_NS
+        if pd_model is None or not self.nNS:
+            return lo, hi, False
+        kp = np.asarray(pd_model[0], dtype=float).reshape(self.na)[self.act_NS]
+        kd = np.asarray(pd_model[1], dtype=float).reshape(self.na)[self.act_NS]
+        m = np.isfinite(kp) & np.isfinite(kd)
+        if not m.any():
+            return lo, hi, False
+        with np.errstate(invalid="ignore"):
+            tau = np.clip(kp * e[self.act_NS] + kd * ed[self.act_NS], lo, hi)
+            band = self.config.pd_model_band * self.effort_NS
+            lo = np.where(m, np.maximum(lo, tau - band), lo)
+            hi = np.where(m, np.minimum(hi, tau + band), hi)
+        return lo, hi, True
+
+    def _ns_rows_full(self, prog, C, lo, hi) -> None:
+        rows = prog.ineq("ns")
+        prog.lb[rows] = lo - C[self.v_NS]
+        prog.ub[rows] = hi - C[self.v_NS]
+
+    def _ns_bounds_reduced(self, prog, lo, hi) -> None:
+        t = prog.var("t")
+        prog.xl[t] = lo / self.t_scale
+        prog.xu[t] = hi / self.t_scale
+
+    def _full_rows(self, prog, H, C, JtG, ekS, ebS, Acv, cv_lo, cv_hi, ns_lo, ns_hi) -> None:
         """x = (qdd, lambda, k, b, slack): the unactuated and selected rows of eq. (10)
         as equalities, the NS torque box and eq. (11) as inequalities."""
         iq, il = prog.var("qdd"), prog.var("lam")
@@ -479,8 +527,7 @@ class GainQp:
             rows = prog.ineq("ns")
             prog.A[rows, iq] = H[self.v_NS]
             prog.A[rows, il] = -JtG[self.v_NS]
-            prog.lb[rows] = self.tau_lo_NS - C[self.v_NS]
-            prog.ub[rows] = self.tau_hi_NS - C[self.v_NS]
+            self._ns_rows_full(prog, C, ns_lo, ns_hi)
         rows = prog.ineq("cv")
         prog.A[rows, iq] = Acv
         prog.lb[rows] = cv_lo
@@ -495,7 +542,8 @@ class GainQp:
         prog.Aeq[prog.eq_S_rows, prog.b_cols] = -ebS
         prog.beq[S] = -C[self.v_S]
 
-    def _reduced_rows(self, prog, H, C, JtG, ekS, ebS, Acv, cv_lo, cv_hi) -> None:
+    def _reduced_rows(self, prog, H, C, JtG, ekS, ebS, Acv, cv_lo, cv_hi, ns_lo,
+                      ns_hi) -> None:
         """x = (lambda, k, b, t_NS, slack): qdd = M x + m0 from the full equation of
         motion, qdd = H^-1 (S^T tau + J^T G lambda - C); eq. (11) and the qdd box as rows
         in x (prog.M, prog.m0 hold the map)."""
@@ -506,6 +554,7 @@ class GainQp:
         M[:, prog.var("k")] = HS * ekS
         M[:, prog.var("b")] = HS * ebS
         M[:, prog.var("t")] = Hinv[:, self.v_NS] * self.t_scale
+        self._ns_bounds_reduced(prog, ns_lo, ns_hi)
         prog.m0[:] = -(Hinv @ C)
         m0 = prog.m0
         rows = prog.ineq("cv")

@@ -259,6 +259,11 @@ class Robot:
         out[self.actuator_index] = motor_vector
         return out
 
+    def unchained_motors(self) -> list[int]:
+        """Motor indices on no chain (HRP-4: the chest and neck), which no impact selects."""
+        on_chain = {m for motors in self.chains.values() for m in motors}
+        return [i for i in range(self.nu) if i not in on_chain]
+
     def chain_motors_of_bodies(self, bodies: list[int]) -> list[int]:
         """Motor indices selected by a set of impact bodies (union, in motor order)."""
         selected = set()

@@ -739,3 +739,46 @@ def test_gain_change_term_holds_gains_exactly_unless_moving_them_pays(formulatio
     np.testing.assert_allclose(first["l1"], first["free"], rtol=1e-3, atol=1e-3)
     assert held["free"] == 0 and held["quadratic"] == 0, held
     assert held["l1"] >= 3, held
+
+
+@pytest.mark.parametrize("formulation", ["full", "reduced"])
+def test_pd_model_keeps_a_non_selected_torque_at_its_pd(formulation):
+    """With pd_model the non-selected arm's torque is its PD's, kp e + kd edot, within
+    pd_model_band x its 50 N m effort; without it the QP puts the arm's torque where its
+    posture task wants it, away from that PD. A band no solution fits (the PD's torque
+    beyond what the qdd box lets the arm take) is dropped, and the tick says so."""
+    mc = biped_case(seed=3)
+    plant = mc.plant
+    arm = [plant.get_joint_actuator(JointActuatorIndex(i)).joint().name()
+           for i in range(plant.num_actuators())].index("arm")
+    qa, va = actuated_qv(plant, mc.ctx)
+    q_ref = mc.q_ref.copy()
+    q_ref[arm] = qa[arm] + 0.1  # the arm's PD pulls it 0.1 rad up: +30 N m - 2 kd edot
+    kp = np.full(len(qa), np.nan)
+    kd = np.full(len(qa), np.nan)
+    kp[arm], kd[arm] = 300.0, 2.0
+    tau_pd = np.clip(300.0 * 0.1 + 2.0 * (mc.v_ref[arm] - va[arm]), -50.0, 50.0)
+
+    def solve(pd_model, **kw):
+        qp = make_gain_qp(plant, HardCfg(formulation=formulation, pd_model_band=0.05, **kw),
+                          mc.selected)
+        return qp, qp.solve(mc.ctx, mc.points, q_ref, mc.v_ref, mc.q_posture,
+                            pd_model=pd_model)
+
+    qp, free = solve(None)
+    assert free.success and not free.pd_model_dropped
+    assert abs(free.tau[arm] - tau_pd) > 10.0
+    qp, pd = solve((kp, kd))
+    assert pd.success and not pd.pd_model_dropped
+    check_solution(mc, qp, pd)
+    assert abs(pd.tau[arm] - tau_pd) <= 0.05 * 50.0 + 1e-6
+    # gains that leave every joint free: the same tick as without the model
+    _, none = solve((np.full(len(qa), np.nan), np.full(len(qa), np.nan)))
+    assert none.success and np.allclose(none.tau, free.tau, atol=1e-5)
+    # the arm's PD at its effort (50 N m on its 0.07 kg m^2) needs more than a 100 rad/s^2 box
+    kp[arm] = 1e4
+    _, boxed = solve(None, qdd_bound=100.0)
+    assert boxed.success
+    qp, tight = solve((kp, kd), qdd_bound=100.0)
+    assert tight.success and tight.pd_model_dropped
+    check_solution(mc, qp, tight)

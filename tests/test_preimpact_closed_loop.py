@@ -297,17 +297,24 @@ def test_a_diagonal_backward_push_the_floor_dampers_slow_the_head_down():
     sinks towards the floor. With the head's floor dampers (reshaping.head_clearance_floor,
     the default) the neck and chest hold it up: it touches slower than without them, or
     not at all (drake 1.58 with DAQP: no contact against 0.16 m/s; drake 1.51.1 with
-    Clarabel: 0.11 against 0.27 m/s)."""
+    Clarabel: 0.11 against 0.27 m/s). The dampers act through the joints that follow the
+    pre-impact stage after the landing: this test runs the stage as it was before the
+    landing posture's margin (joint_limit_margin 0). With the default margin (0.1 rad)
+    this fall lands with more range left and the head stays off the floor without the
+    dampers too."""
     from fall_diagram.simulate import run
 
-    def fall(floor_dampers: bool):
+    def fall(floor_dampers: bool, defaults: bool = False):
         s = load_scenario(SCENARIOS / "push_forward.yaml")
         s.pushes[0].force = [-212.13203435596424, -212.13203435596424, 0.0]
         s.duration = 3.0
         s.controller.reshaping.head_clearance_floor = floor_dampers
+        if not defaults:
+            s.controller.reshaping.qp.joint_limit_margin = 0.0
         return run(s, "adaptive", record=False).metrics
 
     with_dampers, without = fall(True), fall(False)
+    assert not fall(False, defaults=True)["head_contact"]
     assert load_scenario(SCENARIOS / "push_forward.yaml").controller.reshaping \
         .head_clearance_floor
     for m in (with_dampers, without):
@@ -341,3 +348,46 @@ def test_sole_corners_count_as_contacts_within_the_contact_height():
     plant.SetPositionsAndVelocities(ctx, robot.model_instance, x)
     assert len(touching_sole_points(robot, ctx, soles, list(soles), 0.0, 0.0)) == 0
     assert len(touching_sole_points(robot, ctx, soles, list(soles), 0.0, 0.002)) == 8
+
+
+def _forward_push_frozen(freeze: str, method: str = "adaptive"):
+    """The forward push for 2 s (the hands land at 0.87 s; 1.1 s after it) with a
+    choice of which motors stop following the pre-impact stage at the landing."""
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "push_forward.yaml")
+    s.controller.freeze_at_landing = freeze
+    return run(s, method, duration=2.0, record=False)
+
+
+def test_after_the_landing_the_trunk_holds_its_posture_and_stays_off_its_stops():
+    """With freeze_at_landing "unchained" the motors on no chain, the chest and neck,
+    hold the posture of the step before the hands landed, and no leg or torso joint
+    reaches a stop after the landing. Without it ("none", the default: it costs the table
+    falls a third more 10 ms IMU peak, docs/method.md) the pre-impact QP, whose only
+    contacts are the soles, keeps driving the chest while the hands carry it, and CHEST_P
+    reaches its stop after the landing."""
+    from fall_diagram.metrics import LEG_TORSO_GROUPS, stop_arrivals
+
+    def after_landing(r):
+        robot, logs, m = r.fall.robot, r.logs, r.metrics
+        x = logs["state"]
+        nq = robot.plant.num_positions()
+        q, v = x[:, robot.q_index], x[:, nq + robot.v_index]
+        k_land = int(np.searchsorted(logs["t"], m["landing_time_s"]))
+        return robot, q, k_land, [(robot.motors[j], s) for k, j, s in
+                                  stop_arrivals(q, v, robot.lower, robot.upper) if k >= k_land]
+
+    frozen = _forward_push_frozen("unchained")
+    robot, q, k, arrivals = after_landing(frozen)
+    assert frozen.metrics["first_impact_body"] in ("r_hand", "l_hand")
+    trunk = [robot.motor(m) for m in ("CHEST_P", "CHEST_Y", "NECK_Y", "NECK_P")]
+    # from the first step after the landing on, the trunk's references are the posture of
+    # the step before it (the impact monitor's frozen posture)
+    held = frozen.logs["q_ref"][k + 1:, trunk]
+    assert np.allclose(held, held[0], atol=1e-12)
+    assert np.abs(held[0] - q[k - 1, trunk]).max() < 0.02
+    assert not [a for a in arrivals if any(g in a[0] for g in LEG_TORSO_GROUPS)], arrivals
+    free = _forward_push_frozen("none")
+    _, _, _, arrivals = after_landing(free)
+    assert any(j == "CHEST_P" for j, _ in arrivals), arrivals

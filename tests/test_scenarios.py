@@ -107,6 +107,9 @@ def test_joint_outside_limits_is_reported(tmp_path):
     ("{adaptive: {limit_safety_distance: 0.5}}", "limit_safety_distance < limit_interaction"),
     ("{adaptive: {limit_damper_joints: some}}", "limit_damper_joints must be 'all' or"),
     ("{adaptive: {contact_normals: wall}}", "contact_normals must be 'up' or 'surface'"),
+    ("{adaptive: {pd_model_joints: chest}}", "pd_model_joints must be 'none', 'unchained'"),
+    ("{adaptive: {qp: {pd_model_band: -0.1}}}", "qp.pd_model_band must be >= 0"),
+    ("{freeze_at_landing: trunk}", "controller.freeze_at_landing must be 'none', 'unchained'"),
 ])
 def test_adaptive_settings_are_checked(tmp_path, controller, expected):
     from fall_diagram.diagram import MakeFallDiagram

@@ -62,6 +62,12 @@ class AdaptiveGains(GainController):
             torque_guard x the motor's limit (or already does now), the QP solves at
             this step instead of at the next control tick (an event-triggered tick,
             counted in ``qp_status`` as ``guard_ticks``). None: off.
+        pd_model_joints: the non-selected motors whose torque the QP takes as their
+            stiff PD's (``GainQp.solve``'s pd_model, within the config's
+            ``pd_model_band``) instead of free: "none", "unchained" (the motors on no
+            chain, HRP-4's chest and neck) or "non_selected" (every motor outside S). A
+            motor that the stance controller drives stays free. The joint-limit damper's
+            "selected" joints then include them.
     """
 
     def __init__(self, robot: Robot, kp_stiff, kd_stiff, qp_config: GainQpConfig,
@@ -70,7 +76,8 @@ class AdaptiveGains(GainController):
                  torso_weight: float = 0.0, torso_kp: float = 50.0,
                  impact_window: float = 0.0, stiff_motors=(),
                  torque_guard: float | None = None, airborne_qp: bool = True,
-                 limit_damper=(0.0, 0.2, 0.05, "all"), contact_surfaces=()):
+                 limit_damper=(0.0, 0.2, 0.05, "all"), contact_surfaces=(),
+                 pd_model_joints: str = "none"):
         super().__init__(robot, kp_stiff, kd_stiff, period, impact_tick_step, impact_window)
         self._guard = None if torque_guard is None or not impact_tick_step else float(
             torque_guard)
@@ -95,6 +102,13 @@ class AdaptiveGains(GainController):
             self._tasks.append(self._damper)
         self._damper_selected_only = len(limit_damper) > 3 and limit_damper[3] == "selected"
         nu = robot.nu
+        if pd_model_joints not in ("none", "unchained", "non_selected"):
+            raise ValueError(f"unknown pd_model_joints {pd_model_joints!r}: use none, "
+                             "unchained or non_selected")
+        unchained = set(robot.unchained_motors())
+        self._pd_mask = np.array([
+            pd_model_joints == "non_selected"
+            or (pd_model_joints == "unchained" and i in unchained) for i in range(nu)])
         self._kinematics_port = self.DeclareAbstractInputPort("kinematics", Value[object]())
         self._frozen_port = self.DeclareVectorInputPort("q_frozen", nu)
         self._forces_port = self.DeclareVectorInputPort(
@@ -236,11 +250,18 @@ class AdaptiveGains(GainController):
         if not selected:
             return kp, kd
         sel = np.array(selected, dtype=int)
-        if np.all(self._stance_port.Eval(context)[sel] > 0.5):
+        stance = self._stance_port.Eval(context) > 0.5
+        if np.all(stance[sel]):
             return kp, kd  # the stance controller drives them (CommandSelector)
         in_contact = [k for k in touched if forces[k] > self._threshold]
+        modelled = self._pd_mask & ~stance
+        modelled[sel] = False
+        pd_model = None
+        if modelled.any():
+            pd_model = (robot.to_actuators(np.where(modelled, self.kp_stiff, np.nan)),
+                        robot.to_actuators(np.where(modelled, self.kd_stiff, np.nan)))
         if self._damper is not None and self._damper_selected_only:
-            self._damper.set_joints(self._act_v[sel])
+            self._damper.set_joints(self._act_v[np.union1d(sel, np.flatnonzero(modelled))])
         mask = np.zeros(robot.nu)
         mask[sel] = 1.0
         guarded.SetFromVector(mask)
@@ -255,7 +276,7 @@ class AdaptiveGains(GainController):
                 robot.to_actuators(v_ref), robot.to_actuators(q_ref),
                 self._com_target(kinematics, in_contact), gains_prev=prev, tasks=self._tasks,
                 hold=(self.hold_after(context.get_time(), impact_times), qdd_prev, measured,
-                      self._h or None))
+                      self._h or None), pd_model=pd_model)
         ok = solution is not None and solution.success
         if ok:  # K, B >= 0 hold to the solver's tolerance: clip its -1e-10s
             last_kp[sel] = np.maximum(solution.K_S, 0.0)

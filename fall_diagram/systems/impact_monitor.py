@@ -38,12 +38,16 @@ class ImpactMonitor(LeafSystem):
 
     def __init__(self, robot: Robot, force_threshold: float, period: float, inspector=None,
                  min_free_time: float = 0.05, contact_plant=None,
-                 soles_support_until_landing: bool = False):
+                 soles_support_until_landing: bool = False,
+                 freeze_at_landing: str = "none"):
         """`contact_plant`: the plant whose contact results come in, when it is not
         robot.plant (series-elastic drives: the robot's bodies have the same indices).
         `soles_support_until_landing`: declares a `fall_state` input (`layouts.FALL_STATE`);
         once a fall is detected, a sole touching before any other impact body (a hand or a
-        knee) has landed is a support: no impact, and it counts as touching, not free."""
+        knee) has landed is a support: no impact, and it counts as touching, not free.
+        `freeze_at_landing`: at the first impact of a body other than a sole, the motors
+        on no chain ("unchained") or every motor ("all") are frozen too, at the same
+        step's posture; "none": only the impacted body's chain."""
         super().__init__()
         self._robot = robot
         self._soles = np.array([k for k, b in enumerate(robot.impact_bodies)
@@ -90,6 +94,13 @@ class ImpactMonitor(LeafSystem):
             np.array([robot.motor(m) for m in spec.motors], dtype=int)
             for spec in robot.impact_bodies
         ]
+        if freeze_at_landing not in ("none", "unchained", "all"):
+            raise ValueError(f"freeze_at_landing must be none, unchained or all, not "
+                             f"{freeze_at_landing!r}")
+        also = {"none": [], "all": range(robot.nu), "unchained": robot.unchained_motors()}
+        for k in self._landing:
+            self._motors_of_body[k] = np.union1d(
+                self._motors_of_body[k], np.asarray(also[freeze_at_landing], dtype=int))
 
     def normal_forces(self, contact_results: ContactResults) -> np.ndarray:
         """Normal force magnitude per impact body, per guard body, then the rest of the

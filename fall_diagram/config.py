@@ -677,8 +677,8 @@ class ControllerConfig:
     # hands carry it: "none" (each motor follows the pre-impact stage until its own
     # chain's impact; the default), "unchained" (the motors on no chain, which no impact
     # releases: HRP-4's chest and neck) or "all" (every motor: the pre-impact stage ends
-    # there, and its head dampers with it). "unchained" halves the stop arrivals of the
-    # pushes and wall falls but raises the table falls' 10 ms IMU peak by a third (the
+    # there, and its head dampers with it). "unchained" takes another 25-35 % off the stop
+    # arrivals of the pushes and wall falls but raises the table falls' 10 ms IMU peak by a third (the
     # trunk lands on the table as one rigid lever): docs/method.md, "The landing
     # posture's margin, and the trunk after the landing".
     freeze_at_landing: str = "none"

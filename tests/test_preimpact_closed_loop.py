@@ -365,8 +365,10 @@ def test_after_the_landing_the_trunk_holds_its_posture_and_stays_off_its_stops()
     hold the posture of the step before the hands landed, and no leg or torso joint
     reaches a stop after the landing. Without it ("none", the default: it costs the table
     falls a third more 10 ms IMU peak, docs/method.md) the pre-impact QP, whose only
-    contacts are the soles, keeps driving the chest while the hands carry it, and CHEST_P
-    reaches its stop after the landing."""
+    contacts are the soles, keeps driving the chest while the hands carry it: its
+    references move after the landing (and on drake 1.58 with DAQP CHEST_P reaches its
+    stop; on drake 1.51.1 with Clarabel this fall's chest stays off it)."""
+    from fall_diagram.gain_qp import available_solvers
     from fall_diagram.metrics import LEG_TORSO_GROUPS, stop_arrivals
 
     def after_landing(r):
@@ -389,5 +391,8 @@ def test_after_the_landing_the_trunk_holds_its_posture_and_stays_off_its_stops()
     assert np.abs(held[0] - q[k - 1, trunk]).max() < 0.02
     assert not [a for a in arrivals if any(g in a[0] for g in LEG_TORSO_GROUPS)], arrivals
     free = _forward_push_frozen("none")
-    _, _, _, arrivals = after_landing(free)
-    assert any(j == "CHEST_P" for j, _ in arrivals), arrivals
+    _, _, k, arrivals = after_landing(free)
+    chest = free.logs["q_ref"][k + 1:, robot.motor("CHEST_P")]
+    assert np.ptp(chest) > 0.02, np.ptp(chest)
+    if "daqp" in available_solvers():
+        assert any(j == "CHEST_P" for j, _ in arrivals), arrivals

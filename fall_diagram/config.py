@@ -536,6 +536,31 @@ class StanceConfig:
 
 
 @dc.dataclass
+class RecoveryConfig:
+    # After the impact is absorbed, a chain's motors leave the gain QP and return to the
+    # stiff gains holding the posture they have reached (beyond the paper, which leaves
+    # what follows the absorption open; docs/method.md, "Recovery after the absorption").
+    # The PD torque is blended, tau = (1 - s) tau_QP + s tau_stiff, s a smoothstep over
+    # ramp_time: tau_QP the last QP gains on the frozen pre-impact posture, tau_stiff the
+    # stiff gains on the posture at the recovery's start. false: the gain QP keeps the
+    # chain until the end (the paper).
+    enabled: bool = True
+    # A chain recovers once every touched impact body whose chain holds the motor has
+    # touched at least this long ago (s) ...
+    after: float = 0.1
+    # ... every motor of those chains moves slower than this (rad/s) ...
+    speed: float = 0.5
+    # ... and the robot's CoM slower than this (m/s): the body has stopped on its
+    # supports (a still arm under a trunk still rotating onto a table has not absorbed
+    # the fall); null: no CoM condition.
+    com_speed: Optional[float] = 0.2
+    # The blend's duration (s).
+    ramp_time: float = 0.2
+    # The impact bodies (robot.impact_bodies names) whose chains recover; empty: all.
+    bodies: list[str] = dc.field(default_factory=list)
+
+
+@dc.dataclass
 class AdaptiveConfig:
     # Adaptive gains never exceed this fraction of each joint's stiff Kp (the paper relaxes
     # the default high gains; above them the held gain over-reacts between ticks).
@@ -607,6 +632,22 @@ class AdaptiveConfig:
     # (measured no better over the pushes: docs/reproduction.md, "Where the pushes' stop
     # arrivals come from").
     pd_model_joints: str = "none"
+    # From the landing (the first impact of a body other than a sole) on, the motors on
+    # no chain (HRP-4's chest and neck) are in the gain QP's S too, on the posture frozen
+    # at the landing (the adaptive run's ImpactMonitor freezes them then, as with
+    # controller.freeze_at_landing "unchained", which the other methods keep), so that
+    # the QP's joint-limit damper and torque bounds act on the trunk, and it recovers with
+    # the landed chains (beyond the paper, whose chains stop at the first branching
+    # joint; docs/method.md, "Recovery after the absorption").
+    select_unchained_at_landing: bool = True
+    # The head's stopping dampers in the gain QP (tasks.PlaneClearanceDamperTask, one per
+    # head collision sphere, against the nearest environment face within the interaction
+    # distance: the floor, a wall, a table top), as the pre-impact stage has them (beyond
+    # the paper): with the trunk in S from the landing, the QP, not the pre-impact stage,
+    # drives the chest and neck that hold the head up. weight 0 = off.
+    head_clearance_weight: float = 300.0
+    head_clearance_interaction_distance: float = 0.4
+    head_clearance_safety_distance: float = 0.05
     # The adaptive-gains QP (paper eqs. 10-15, docs/gain_qp.md); it runs at
     # controller.control_period. Beyond the paper, on by default (docs/method.md, "The
     # torque over the hold, and no servo-off joint"; ablation: benchmarks/campaigns/
@@ -621,6 +662,8 @@ class AdaptiveConfig:
         gain_rate_weight=1.0e4))
     # What follows the absorption of a feet-first landing (beyond the paper).
     stance: StanceConfig = dc.field(default_factory=StanceConfig)
+    # What follows the absorption on the chains the stance does not take (beyond the paper).
+    recovery: RecoveryConfig = dc.field(default_factory=RecoveryConfig)
 
 
 @dc.dataclass

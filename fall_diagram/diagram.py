@@ -359,6 +359,21 @@ def _make_reshaper(robot: Robot, scenario: Scenario, q_init: np.ndarray, surface
                     c.impact_force_threshold, kp, kd, scenario.environment.floor_height)
 
 
+def _recovery(robot: Robot, scenario: Scenario):
+    """AdaptiveGains' recovery argument from controller.adaptive.recovery (None: off)."""
+    r = scenario.controller.adaptive.recovery
+    if not r.enabled:
+        return None
+    names = [b.name for b in robot.impact_bodies]
+    for i, name in enumerate(r.bodies):
+        if name not in names:
+            raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive.recovery."
+                                f"bodies[{i}]: '{name}' is not an impact body "
+                                f"({', '.join(names)})")
+    bodies = [names.index(n) for n in r.bodies] if r.bodies else range(len(names))
+    return (r.after, r.speed, r.ramp_time, tuple(bodies), r.com_speed)
+
+
 def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController:
     """The method's gain controller (paper V): explicit values from the scenario."""
     c = scenario.controller
@@ -389,6 +404,13 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
                 ">= 0, and 0 <= limit_safety_distance < limit_interaction_distance (got "
                 f"{a.limit_damper_weight}, {a.limit_safety_distance}, "
                 f"{a.limit_interaction_distance})")
+        if a.head_clearance_weight < 0 or (a.head_clearance_weight > 0 and not (
+                0.0 <= a.head_clearance_safety_distance
+                < a.head_clearance_interaction_distance)):
+            raise ScenarioError(
+                f"scenario '{scenario.name}': controller.adaptive.head_clearance_weight must "
+                "be >= 0, and 0 <= head_clearance_safety_distance < "
+                "head_clearance_interaction_distance")
         if a.contact_normals not in ("up", "surface"):
             raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive."
                                 "contact_normals must be 'up' or 'surface', not "
@@ -424,7 +446,13 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
                                            a.limit_safety_distance, a.limit_damper_joints),
                              contact_surfaces=(contact_surfaces(scenario)
                                                if a.contact_normals == "surface" else ()),
-                             pd_model_joints=a.pd_model_joints)
+                             pd_model_joints=a.pd_model_joints,
+                             recovery=_recovery(robot, scenario),
+                             select_unchained_at_landing=a.select_unchained_at_landing,
+                             head_dampers=(a.head_clearance_weight,
+                                           a.head_clearance_interaction_distance,
+                                           a.head_clearance_safety_distance),
+                             head_surfaces=contact_surfaces(scenario))
     raise ScenarioError(f"unknown method '{method}'")
 
 
@@ -481,13 +509,16 @@ def MakeFallDiagram(
     if c.freeze_at_landing not in ("none", "unchained", "all"):
         raise ScenarioError(f"scenario '{scenario.name}': controller.freeze_at_landing must "
                             f"be 'none', 'unchained' or 'all', not '{c.freeze_at_landing}'")
+    freeze = c.freeze_at_landing
+    if method == "adaptive" and c.adaptive.select_unchained_at_landing and freeze == "none":
+        freeze = "unchained"  # the adaptive trunk complies on its posture at the landing
     pd = builder.AddNamedSystem("pd_actuator", PdActuator.for_robot(robot))
     monitor = builder.AddNamedSystem(
         "impact_monitor",
         ImpactMonitor(robot, c.impact_force_threshold, dt, scene_graph.model_inspector(),
                       contact_plant=plant,
                       soles_support_until_landing=c.soles_support_until_landing,
-                      freeze_at_landing=c.freeze_at_landing),
+                      freeze_at_landing=freeze),
     )
     if sea is None:
         builder.Connect(state, pd.GetInputPort("state"))
@@ -591,7 +622,8 @@ def MakeFallDiagram(
         builder.Connect(stance_mask, gains.GetInputPort("stance"))
     # the PD's command: frozen or nominal references, the method's gains, the stance's
     selector = builder.AddNamedSystem("command", CommandSelector(
-        robot.nu, *((kp_stiff, kd_stiff) if stance is not None else ())))
+        robot.nu, *((kp_stiff, kd_stiff) if stance is not None else (None, None)),
+        recovery=isinstance(gains, AdaptiveGains)))
     builder.Connect(q_nominal, selector.GetInputPort("q_nominal"))
     builder.Connect(v_nominal, selector.GetInputPort("v_nominal"))
     builder.Connect(monitor.GetOutputPort("q_frozen"), selector.GetInputPort("q_frozen"))
@@ -601,6 +633,8 @@ def MakeFallDiagram(
         builder.Connect(stance.GetOutputPort("q_stance"), selector.GetInputPort("q_override"))
         builder.Connect(stance.GetOutputPort("v_stance"), selector.GetInputPort("v_override"))
         builder.Connect(stance_mask, selector.GetInputPort("override"))
+    if isinstance(gains, AdaptiveGains):
+        builder.Connect(gains.GetOutputPort("q_recover"), selector.GetInputPort("q_recover"))
     for name in ("q_ref", "v_ref", "kp", "kd"):
         builder.Connect(selector.GetOutputPort(name), pd.GetInputPort(name))
     if sea is None:
@@ -684,6 +718,10 @@ def MakeFallDiagram(
         sink = LogVectorOutput(gains.GetOutputPort("qp_status"), builder, dt)
         sink.set_name("log_qp_status")
         loggers["qp_status"] = sink
+        if gains.recovers:  # latched start times: the last row is all the metrics read
+            sink = LogVectorOutput(gains.GetOutputPort("recovery_times"), builder, period)
+            sink.set_name("log_recovery_times")
+            loggers["recovery_times"] = sink
 
     visualizer = None
     if meshcat is not None:

@@ -203,6 +203,13 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
         m["stance_qp_ticks"] = int(STANCE_STATUS.get(st, "ticks"))
         m["stance_qp_failures"] = int(STANCE_STATUS.get(st, "failures"))
         m["stance_airborne_ticks"] = int(STANCE_STATUS.get(st, "airborne_ticks"))
+    # the adaptive recovery after the absorption: its first start and how many motors
+    m.update(recovery_started_s=None, recovered_motors=0)
+    if "recovery_times" in logs and len(logs["recovery_times"]):
+        rt = logs["recovery_times"][-1]
+        if np.any(rt >= 0):
+            m["recovery_started_s"] = float(rt[rt >= 0].min())
+            m["recovered_motors"] = int(np.count_nonzero(rt >= 0))
     if "qp_status" in logs:
         m.update(qp_status_metrics(logs))
         m.update(gain_metrics(fall, logs, m))  # cut at the stance's start
@@ -347,16 +354,21 @@ def gain_metrics(fall, logs: dict, m: dict) -> dict:
     k_rev, b_rev, at_bound, zero, loaded_ticks, ticks_total = [], [], 0, 0, 0, 0
     worst = 0.0
     tau = np.abs(logs["tau_unclipped"]) / robot.effort_limit
+    recovery = logs.get("recovery_times")
+    recovered = (recovery[-1] if recovery is not None and len(recovery)
+                 else np.full(robot.nu, -1.0))
     for j in range(robot.nu):
         bodies = [k for k, b in enumerate(robot.impact_bodies)
                   if robot.motors[j] in b.motors and impact_times[k] >= 0]
         if not bodies:
             continue
+        # the QP's gains end where the joint's recovery starts (the blend is not the QP's)
+        end_j = min(end, recovered[j]) if recovered[j] >= 0 else end
         # from the first tick after the monitor reported the impact (the sample where the
         # logged impact time first appears): the tick at that sample still ran on the
         # earlier impact times (simultaneous discrete updates), with the stiff gains
         start = min(t_imp[int(np.argmax(logs["impact_times"][:, k] >= 0))] for k in bodies)
-        mine = rows[(t[rows] > start + 1e-9) & (t[rows] < end)]
+        mine = rows[(t[rows] > start + 1e-9) & (t[rows] < end_j)]
         if len(mine) < 2:
             continue
         K, B = kp[mine, j], kd[mine, j]
@@ -373,7 +385,7 @@ def gain_metrics(fall, logs: dict, m: dict) -> dict:
         zero += int(np.count_nonzero(loaded & (K < tol_k) & (B < tol_b)))
         # from the joint's first QP tick after its impact (the plant step between the
         # impact and that tick is the impact's detection latency: stiff gains still)
-        steps = (t >= t[mine[0]]) & (t < end)
+        steps = (t >= t[mine[0]]) & (t < end_j)
         if np.any(steps):
             worst = max(worst, float(tau[steps, j].max()))
     if ticks_total:

@@ -280,6 +280,12 @@ def validate_scenario(s: Scenario, where: str) -> None:
            "must be > 0")
     _check(c.adaptive.stance.absorb_time >= 0, where, "controller.adaptive.stance.absorb_time",
            "must be >= 0")
+    r = c.adaptive.recovery
+    _check(r.after >= 0, where, "controller.adaptive.recovery.after", "must be >= 0 (s)")
+    _check(r.speed > 0, where, "controller.adaptive.recovery.speed", "must be > 0 (rad/s)")
+    _check(r.com_speed is None or r.com_speed > 0, where,
+           "controller.adaptive.recovery.com_speed", "must be > 0 (m/s), or null")
+    _check(r.ramp_time > 0, where, "controller.adaptive.recovery.ramp_time", "must be > 0 (s)")
     from fall_diagram.robot import HRP4_MOTORS
 
     for i, name in enumerate(c.adaptive.stiff_motors):

@@ -225,15 +225,16 @@ def test_a_sole_retouch_in_a_detected_fall_is_a_support_not_an_impact():
     assert not rule["torso_contact"] and not rule["head_contact"]
 
 
-def _wall_behind(wall_tasks: bool):
+def _wall_behind(wall_tasks: bool, trunk_in_s: bool = True):
     """A 188 N push to the back-left towards a wall 0.88 m away (fall suite, walls family,
-    sample 2), for 2 s: the hands land at 0.74 s and the run goes on 1.26 s after it."""
+    sample 2), for 2 s: the hands land at 0.72 s and the run goes on 1.28 s after it."""
     from fall_diagram.simulate import run
 
     s = load_scenario(SCENARIOS / "fall_wall.yaml")
     s.environment.boxes[0].center = [-0.85819, -0.36709, 1.0]
     s.environment.boxes[0].rpy = [0.0, 0.0, -2.73740]
     s.pushes[0].force = [-149.594, -113.927, 0.0]
+    s.controller.adaptive.select_unchained_at_landing = trunk_in_s
     if not wall_tasks:
         s.controller.reshaping.wall_approach_weight = 0.0
         s.controller.reshaping.head_clearance_weight = 0.0
@@ -242,16 +243,25 @@ def _wall_behind(wall_tasks: bool):
 
 def test_a_backward_fall_against_a_wall_lands_on_the_hands_not_the_head():
     """With the wall tasks (the default: the hands approach the wall's plane by their arms,
-    the head's stopping damper) a hand touches the wall first and the head and torso never
-    do; with both off the head hits the wall first, faster than 2 m/s (the comparison shows
-    that the tasks, not the geometry, keep the head off)."""
-    on, off = _wall_behind(True), _wall_behind(False)
+    the head's stopping damper) a hand touches the wall first and the head never does;
+    with both off the head hits the wall first, faster than 2 m/s (the comparison shows
+    that the tasks, not the geometry, keep the head off). After the landing: with the
+    trunk in the gain QP's S (the default) the robot slides off the wall 0.4 s after the
+    landing and its pelvis and torso reach the floor (the pre-impact stage, which still
+    drives the legs, plans them for a chest that no longer follows it; docs/
+    reproduction.md, "Recovery after the absorption"); with the trunk following the
+    pre-impact stage nothing but the hands touches."""
+    on, off = _wall_behind(True), _wall_behind(False, trunk_in_s=False)
     assert on["first_contact_body"] in ("r_hand", "l_hand"), on["guard_contact_times_s"]
     assert on["landing_plan"]["hands"]["r_hand"]["surface"] == "wall/back"
-    assert not on["head_contact"] and not on["torso_contact"]
+    assert not on["head_contact"]
+    assert on["guard_contact_times_s"].get("torso", 9.9) > on["landing_time_s"] + 0.5
     assert on["preimpact_qp_failures"] == 0 and on["qp_failures"] == 0
+    following = _wall_behind(True, trunk_in_s=False)
+    assert not following["head_contact"] and not following["torso_contact"]
     assert off["first_contact_body"] == "head" and off["head_impact_speed_mps"] > 2.0
-    assert on["peak_imu_accel_z_filtered_mps2"] < off["peak_imu_accel_z_filtered_mps2"]
+    # the same post-impact stage (the trunk following the pre-impact stage) for both
+    assert following["peak_imu_accel_z_filtered_mps2"] < off["peak_imu_accel_z_filtered_mps2"]
 
 
 # Per fall: (scenario, the hand-to-BIP bound of the first hand to touch (m), the torso
@@ -301,7 +311,14 @@ def test_a_diagonal_backward_push_the_floor_dampers_slow_the_head_down():
     pre-impact stage after the landing: this test runs the stage as it was before the
     landing posture's margin (joint_limit_margin 0). With the default margin (0.1 rad)
     this fall lands with more range left and the head stays off the floor without the
-    dampers too."""
+    dampers too. All three runs keep the post-impact stage as it was when this was
+    measured: the chest and neck on the pre-impact stage after the landing
+    (select_unchained_at_landing off; with the trunk in the gain QP's S, the default, the
+    gain QP's own head dampers act instead: the next test), no recovery after the
+    absorption and no head dampers in the gain QP (with those on, on drake 1.51.1 with
+    Clarabel, this fall's head touches at 0.32 m/s with the floor dampers against 0.19
+    without: the two kinds of damper, through the arms and through the trunk, do not
+    add up)."""
     from fall_diagram.simulate import run
 
     def fall(floor_dampers: bool, defaults: bool = False):
@@ -309,6 +326,9 @@ def test_a_diagonal_backward_push_the_floor_dampers_slow_the_head_down():
         s.pushes[0].force = [-212.13203435596424, -212.13203435596424, 0.0]
         s.duration = 3.0
         s.controller.reshaping.head_clearance_floor = floor_dampers
+        s.controller.adaptive.select_unchained_at_landing = False
+        s.controller.adaptive.recovery.enabled = False
+        s.controller.adaptive.head_clearance_weight = 0.0
         if not defaults:
             s.controller.reshaping.qp.joint_limit_margin = 0.0
         return run(s, "adaptive", record=False).metrics
@@ -326,6 +346,34 @@ def test_a_diagonal_backward_push_the_floor_dampers_slow_the_head_down():
         without["landing_time_s"] + 0.5
     speed = with_dampers["head_impact_speed_mps"] if with_dampers["head_contact"] else 0.0
     assert speed < without["head_impact_speed_mps"], (speed, without["head_impact_speed_mps"])
+
+
+def test_with_the_trunk_in_the_gain_qp_its_head_dampers_slow_the_head_down():
+    """The same diagonal backward push with the defaults: the chest and neck are in the
+    gain QP's S from the landing, and the head sinks onto the floor a second after it.
+    The gain QP's head dampers (controller.adaptive.head_clearance_weight) slow it down:
+    on drake 1.58 with DAQP it touches at 0.26 m/s against 0.54 without them, on drake
+    1.51.1 with Clarabel at 0.60 against 0.72."""
+    from fall_diagram.simulate import run
+
+    def fall(weight: float):
+        s = load_scenario(SCENARIOS / "push_forward.yaml")
+        s.pushes[0].force = [-212.13203435596424, -212.13203435596424, 0.0]
+        s.duration = 3.0
+        s.controller.adaptive.head_clearance_weight = weight
+        return run(s, "adaptive", record=False).metrics
+
+    default = load_scenario(SCENARIOS / "push_forward.yaml").controller.adaptive
+    with_dampers, without = fall(default.head_clearance_weight), fall(0.0)
+    assert default.head_clearance_weight > 0 and default.select_unchained_at_landing
+    for m in (with_dampers, without):
+        assert m["first_contact_body"] in ("r_hand", "l_hand"), m["impact_times_s"]
+        assert m["sim_time_s"] > m["landing_time_s"] + 1.5
+        assert m["qp_failures"] == 0
+    assert without["head_contact"] and without["guard_contact_times_s"]["head"] > \
+        without["landing_time_s"] + 0.5
+    speed = with_dampers["head_impact_speed_mps"] if with_dampers["head_contact"] else 0.0
+    assert speed < without["head_impact_speed_mps"], (speed, without)
 
 
 def test_sole_corners_count_as_contacts_within_the_contact_height():
@@ -357,6 +405,11 @@ def _forward_push_frozen(freeze: str, method: str = "adaptive"):
 
     s = load_scenario(SCENARIOS / "push_forward.yaml")
     s.controller.freeze_at_landing = freeze
+    # the adaptive trunk's own choice (in S from the landing) and the recovery after the
+    # absorption off (tests/test_recovery.py), so that the freeze alone decides what the
+    # chest does after the landing
+    s.controller.adaptive.select_unchained_at_landing = False
+    s.controller.adaptive.recovery.enabled = False
     return run(s, method, duration=2.0, record=False)
 
 

@@ -110,6 +110,9 @@ def test_joint_outside_limits_is_reported(tmp_path):
     ("{adaptive: {pd_model_joints: chest}}", "pd_model_joints must be 'none', 'unchained'"),
     ("{adaptive: {qp: {pd_model_band: -0.1}}}", "qp.pd_model_band must be >= 0"),
     ("{freeze_at_landing: trunk}", "controller.freeze_at_landing must be 'none', 'unchained'"),
+    ("{adaptive: {head_clearance_weight: -1.0}}", "adaptive.head_clearance_weight must be"),
+    ("{adaptive: {recovery: {enabled: true, bodies: [r_palm]}}}",
+     "recovery.bodies.0.: 'r_palm' is not an impact body"),
 ])
 def test_adaptive_settings_are_checked(tmp_path, controller, expected):
     from fall_diagram.diagram import MakeFallDiagram
@@ -129,6 +132,17 @@ def test_adaptive_settings_are_checked(tmp_path, controller, expected):
 ])
 def test_preimpact_settings_are_checked(tmp_path, reshaping, field):
     path = write(tmp_path, f"s:\n  controller: {{reshaping: {reshaping}}}\n")
+    with pytest.raises(ScenarioError, match=field):
+        load_scenario(path)
+
+
+@pytest.mark.parametrize("recovery, field", [
+    ("{after: -0.1}", "controller.adaptive.recovery.after"),
+    ("{speed: 0.0}", "controller.adaptive.recovery.speed"),
+    ("{ramp_time: 0.0}", "controller.adaptive.recovery.ramp_time"),
+])
+def test_recovery_settings_are_checked(tmp_path, recovery, field):
+    path = write(tmp_path, f"s:\n  controller: {{adaptive: {{recovery: {recovery}}}}}\n")
     with pytest.raises(ScenarioError, match=field):
         load_scenario(path)
 

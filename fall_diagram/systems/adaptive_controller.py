@@ -13,7 +13,12 @@ from fall_diagram.layouts import QP_STATUS
 from fall_diagram.qp_core import ContactPoint
 from fall_diagram.robot import Robot
 from fall_diagram.systems.gain_controllers import CommandSelector, GainController
-from fall_diagram.tasks import JointLimitDamperTask, VectorOrientationTask
+from fall_diagram.tasks import (
+    JointLimitDamperTask,
+    Plane,
+    PlaneClearanceDamperTask,
+    VectorOrientationTask,
+)
 
 
 class AdaptiveGains(GainController):
@@ -34,6 +39,8 @@ class AdaptiveGains(GainController):
         - kp
         - kd
         - qp_status
+        - q_recover
+        - recovery_times
 
     Before any impact it is the stiff controller. From a body's impact on, the motors of its
     chain enter the selected set S: their references are frozen at the posture just before
@@ -68,6 +75,27 @@ class AdaptiveGains(GainController):
             chain, HRP-4's chest and neck) or "non_selected" (every motor outside S). A
             motor that the stance controller drives stays free. The joint-limit damper's
             "selected" joints then include them.
+        select_unchained_at_landing: from the first impact of a body other than a sole
+            on, the motors on no chain (HRP-4's chest and neck) are in S too, on their
+            frozen posture (``q_frozen``: the diagram's ImpactMonitor freezes them at
+            the landing, ``freeze_at_landing`` "unchained"); they recover with the
+            touched bodies other than the soles, once their own speed is low too.
+        head_dampers: (weight, interaction distance, safety distance) of the head's
+            stopping dampers (``tasks.PlaneClearanceDamperTask``, one per head collision
+            sphere) against the face of ``contact_surfaces`` nearest to the sphere, when
+            one is within the interaction distance (the floor alone without surfaces);
+            weight 0: none.
+        recovery: (after, speed, ramp_time, body indices, com_speed) or None (off): a
+            motor leaves S once every touched impact body whose chain holds it has
+            touched ``after`` s ago or more, every motor of those chains moves slower
+            than ``speed`` (rad/s) and the CoM slower than ``com_speed`` (m/s; None: no
+            CoM condition); for it the PD torque then blends, over ``ramp_time`` (a smoothstep
+            s), from the last QP gains on the frozen posture to the stiff gains on the
+            posture it has at that tick: K = (1 - s) K0 + s K_stiff, B likewise, and the
+            reference ``q_recover`` = ((1 - s) K0 q_frozen + s K_stiff q_start) / K, so
+            that K (q_recover - q) is exactly the blend of the two springs. A recovered
+            motor stays stiff on q_start to the end (a later impact on its chain does
+            not release it). ``recovery_times``: each motor's start (-1: none).
     """
 
     def __init__(self, robot: Robot, kp_stiff, kd_stiff, qp_config: GainQpConfig,
@@ -77,7 +105,9 @@ class AdaptiveGains(GainController):
                  impact_window: float = 0.0, stiff_motors=(),
                  torque_guard: float | None = None, airborne_qp: bool = True,
                  limit_damper=(0.0, 0.2, 0.05, "all"), contact_surfaces=(),
-                 pd_model_joints: str = "none"):
+                 pd_model_joints: str = "none", recovery=None,
+                 select_unchained_at_landing: bool = False, head_dampers=(0.0, 0.4, 0.05),
+                 head_surfaces=()):
         super().__init__(robot, kp_stiff, kd_stiff, period, impact_tick_step, impact_window)
         self._guard = None if torque_guard is None or not impact_tick_step else float(
             torque_guard)
@@ -101,6 +131,20 @@ class AdaptiveGains(GainController):
                 weight=limit_damper[0])
             self._tasks.append(self._damper)
         self._damper_selected_only = len(limit_damper) > 3 and limit_damper[3] == "selected"
+        self._head_dampers = []
+        self._head_reach = float(head_dampers[1])
+        self._head_frame = dict(robot.guard_bodies)["head"].body_frame()
+        self._head_surfaces = list(head_surfaces)
+        if head_dampers[0] > 0:
+            head = dict(robot.guard_bodies)["head"].body_frame()
+            self._head_dampers = [
+                (PlaneClearanceDamperTask(
+                    head, sphere.p_BS, Plane.from_point_normal([0.0, 0.0, 0.0], [0, 0, 1.0]),
+                    radius=sphere.radius, interaction_distance=head_dampers[1],
+                    safety_distance=head_dampers[2], name=f"head_clearance_{i}",
+                    weight=head_dampers[0]), np.asarray(sphere.p_BS, dtype=float),
+                 sphere.radius)
+                for i, sphere in enumerate(robot.contact_spheres.get("head", []))]
         nu = robot.nu
         if pd_model_joints not in ("none", "unchained", "non_selected"):
             raise ValueError(f"unknown pd_model_joints {pd_model_joints!r}: use none, "
@@ -130,6 +174,26 @@ class AdaptiveGains(GainController):
         self._v_step_index = self.DeclareDiscreteState(np.concatenate([[-1.0], np.zeros(nu)]))
         self._selected_index = self.DeclareDiscreteState(np.zeros(nu))
         self.DeclareStateOutputPort("qp_status", self._status_index)
+        # the recovery after the absorption: each motor's start time (-1: none), posture at
+        # the start, gains at the start, and the reference of this tick (NaN: none)
+        self._recovery = None
+        if recovery is not None:
+            after, speed, ramp, bodies, com_speed = recovery
+            self._recovery = (float(after), float(speed), float(ramp), frozenset(bodies),
+                              None if com_speed is None else float(com_speed))
+        self._rec_t_index = self.DeclareDiscreteState(np.full(nu, -1.0))
+        self._rec_q_index = self.DeclareDiscreteState(np.full(nu, np.nan))
+        self._rec_k_index = self.DeclareDiscreteState(np.zeros(nu))
+        self._rec_b_index = self.DeclareDiscreteState(np.zeros(nu))
+        self._q_recover_index = self.DeclareDiscreteState(np.full(nu, np.nan))
+        self.DeclareStateOutputPort("q_recover", self._q_recover_index)
+        self.DeclareStateOutputPort("recovery_times", self._rec_t_index)
+        self._body_motors = [np.array(robot.chain_motors_of_bodies([k]), dtype=int)
+                             for k in range(len(robot.impact_bodies))]
+        self._unchained = (np.array(robot.unchained_motors(), dtype=int)
+                           if select_unchained_at_landing else np.zeros(0, dtype=int))
+        self._landing_bodies = np.array([k for k, b in enumerate(robot.impact_bodies)
+                                         if not b.name.endswith("sole")], dtype=int)
         self._qps: dict[tuple[int, ...], GainQp] = {}  # one QP per selected set S
         self.contact_points = [robot.contact_points(k) for k in range(len(robot.impact_bodies))]
         # the environment's faces: a touching body's contact normal is its face's (none,
@@ -141,6 +205,19 @@ class AdaptiveGains(GainController):
                                 .velocity_start() for i in range(nu)], dtype=int)
         # a new simulation starts from no warm start
         self.DeclareInitializationPublishEvent(self._initialize)
+
+    def _chain_motors(self, touched) -> list[int]:
+        """The motors the touched impact bodies select (with the unchained ones once a
+        body other than a sole has touched, if they are selected at the landing)."""
+        motors = set(self.robot.chain_motors_of_bodies(list(touched)))
+        if len(self._unchained) and np.isin(touched, self._landing_bodies).any():
+            motors.update(int(m) for m in self._unchained)
+        return sorted(motors)
+
+    @property
+    def recovers(self) -> bool:
+        """Whether the recovery after the absorption is on."""
+        return self._recovery is not None
 
     def _initialize(self, context) -> EventStatus:
         for qp in self._qps.values():
@@ -220,6 +297,73 @@ class AdaptiveGains(GainController):
         return True
 
     def gains(self, context, discrete_state, impact_times):
+        """The QP's gains on S, then the recovery's blend on the motors that left it."""
+        recovering = self._start_recovery(context, discrete_state, impact_times)
+        kp, kd = self._qp_gains(context, discrete_state, impact_times, recovering)
+        if not recovering.any():
+            return kp, kd
+        state = discrete_state
+        t0 = state.get_value(self._rec_t_index)
+        q0 = state.get_value(self._rec_q_index)
+        k0 = state.get_value(self._rec_k_index)
+        b0 = state.get_value(self._rec_b_index)
+        q_frozen = self._frozen_port.Eval(context)
+        u = np.clip((context.get_time() - t0) / self._recovery[2], 0.0, 1.0)
+        s = u * u * (3.0 - 2.0 * u)
+        K = (1.0 - s) * k0 + s * self.kp_stiff
+        B = (1.0 - s) * b0 + s * self.kd_stiff
+        q_frozen = np.where(np.isnan(q_frozen), q0, q_frozen)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            q_rec = np.where(K > 0, ((1.0 - s) * k0 * q_frozen + s * self.kp_stiff * q0) / K,
+                             q0)
+        kp = np.where(recovering, K, kp)
+        kd = np.where(recovering, B, kd)
+        discrete_state.get_mutable_vector(self._q_recover_index).SetFromVector(
+            np.where(recovering, q_rec, np.nan))
+        return kp, kd
+
+    def _start_recovery(self, context, discrete_state, impact_times) -> np.ndarray:
+        """Starts the recovery of the motors that qualify at this tick (see the class
+        docstring); returns the mask of the motors recovering."""
+        t0 = context.get_discrete_state(self._rec_t_index).get_value().copy()
+        recovering = t0 >= 0
+        if self._recovery is None:
+            return recovering
+        after, speed, _, bodies, com_speed = self._recovery
+        touched = np.flatnonzero(impact_times >= 0)
+        kinematics = self.kinematics(context)
+        if not len(touched) or not kinematics.finite:
+            return recovering
+        if com_speed is not None and np.linalg.norm(kinematics.com_velocity()) >= com_speed:
+            return recovering
+        t = context.get_time()
+        q, v = self._motor_state(kinematics)
+        stance = self._stance_port.Eval(context) > 0.5
+        ready = {int(k): (int(k) in bodies and t - impact_times[k] >= after - 1e-9
+                          and np.all(np.abs(v[self._body_motors[k]]) < speed))
+                 for k in touched}
+        landed = [int(k) for k in touched if k in self._landing_bodies]
+        trunk_still = bool(np.all(np.abs(v[self._unchained]) < speed))
+        start = np.zeros(self.robot.nu, dtype=bool)
+        for m in self._chain_motors(touched):
+            if recovering[m] or stance[m] or m in self._stiff_motors:
+                continue
+            if m in self._unchained:  # the trunk: with the landed bodies, once still
+                start[m] = trunk_still and all(ready[k] for k in landed)
+            else:
+                start[m] = all(ready[int(k)] for k in touched if m in self._body_motors[k])
+        if not start.any():
+            return recovering
+        kp_now = context.get_discrete_state(self._kp_index).get_value()
+        kd_now = context.get_discrete_state(self._kd_index).get_value()
+        for index, values in ((self._rec_t_index, np.full(self.robot.nu, t)),
+                              (self._rec_q_index, q), (self._rec_k_index, kp_now),
+                              (self._rec_b_index, kd_now)):
+            vector = discrete_state.get_mutable_vector(index)
+            vector.SetFromVector(np.where(start, values, vector.get_value()))
+        return recovering | start
+
+    def _qp_gains(self, context, discrete_state, impact_times, recovering):
         robot = self.robot
         kp, kd = self.kp_stiff.copy(), self.kd_stiff.copy()
         measured = None
@@ -245,8 +389,12 @@ class AdaptiveGains(GainController):
         q_ref, v_ref = CommandSelector.select(
             self._q_nominal_port.Eval(context), self._v_nominal_port.Eval(context),
             self._frozen_port.Eval(context))
-        selected = tuple(m for m in robot.chain_motors_of_bodies(list(touched))
-                         if m not in self._stiff_motors)
+        selected = tuple(m for m in self._chain_motors(touched)
+                         if m not in self._stiff_motors and not recovering[m])
+        if recovering.any():  # the posture task's references: the recovery's
+            q_rec = context.get_discrete_state(self._q_recover_index).get_value()
+            q_ref = np.where(recovering & np.isfinite(q_rec), q_rec, q_ref)
+            v_ref = np.where(recovering, 0.0, v_ref)
         if not selected:
             return kp, kd
         sel = np.array(selected, dtype=int)
@@ -274,7 +422,8 @@ class AdaptiveGains(GainController):
             solution = self.qp_for(selected).solve(
                 kinematics.context, points, robot.to_actuators(q_ref),
                 robot.to_actuators(v_ref), robot.to_actuators(q_ref),
-                self._com_target(kinematics, in_contact), gains_prev=prev, tasks=self._tasks,
+                self._com_target(kinematics, in_contact), gains_prev=prev,
+                tasks=self._tasks + self._active_head_dampers(kinematics.context),
                 hold=(self.hold_after(context.get_time(), impact_times), qdd_prev, measured,
                       self._h or None), pd_model=pd_model)
         ok = solution is not None and solution.success
@@ -326,6 +475,26 @@ class AdaptiveGains(GainController):
             n = surface.normal_W.tolist()
             points += [ContactPoint(p.body_name, list(p.p_BC), n) for p in mine]
         return points
+
+    def _active_head_dampers(self, ctx) -> list:
+        """The head dampers whose sphere is within reach in front of a face (its centre
+        on the face's free side, projecting inside the face's polygon), each set to the
+        nearest such face's plane."""
+        if not self._head_dampers or not self._head_surfaces:
+            return []
+        X = self._head_frame.CalcPoseInWorld(ctx)
+        out = []
+        for damper, p_BS, radius in self._head_dampers:
+            p_W = X.multiply(p_BS)
+            best, best_d = None, self._head_reach + radius
+            for face in self._head_surfaces:
+                d = face.signed_distance_to_plane(p_W)
+                if 0.0 < d < best_d and face.contains(p_W):
+                    best, best_d = face, d
+            if best is not None:
+                damper.set_surface(Plane.from_point_normal(best.vertices_W[0], best.normal_W))
+                out.append(damper)
+        return out
 
     def _com_target(self, kinematics, in_contact: list[int]):
         """CoM set-point (paper eq. 14's CoM task): horizontally over the centre of the

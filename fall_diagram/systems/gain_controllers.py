@@ -36,6 +36,7 @@ class CommandSelector(LeafSystem):
         - q_override (with overrides)
         - v_override (with overrides)
         - override (with overrides)
+        - q_recover (with recovery)
         output_ports:
         - q_ref
         - v_ref
@@ -47,9 +48,11 @@ class CommandSelector(LeafSystem):
     (paper V: "q_ref is set to the current configuration just before the impact and
     q_dot_ref is set to zero"). Where ``override`` > 0.5 (the stance after a feet-first
     landing, ``StanceController``), the override references and ``kp_override``,
-    ``kd_override`` (the stiff gains) win. Direct feedthrough."""
+    ``kd_override`` (the stiff gains) win. With ``recovery``, where ``q_recover`` is finite
+    (the adaptive method's recovery after the absorption, ``AdaptiveGains``) q_ref is it and
+    v_ref = 0, with the method's gains (the overrides still win). Direct feedthrough."""
 
-    def __init__(self, nu: int, kp_override=None, kd_override=None):
+    def __init__(self, nu: int, kp_override=None, kd_override=None, recovery: bool = False):
         super().__init__()
         self._q_port = self.DeclareVectorInputPort("q_nominal", nu)
         self._v_port = self.DeclareVectorInputPort("v_nominal", nu)
@@ -63,6 +66,9 @@ class CommandSelector(LeafSystem):
             self._q_over_port = self.DeclareVectorInputPort("q_override", nu)
             self._v_over_port = self.DeclareVectorInputPort("v_override", nu)
             self._mask_port = self.DeclareVectorInputPort("override", nu)
+        self.recovery = bool(recovery)
+        if self.recovery:
+            self._recover_port = self.DeclareVectorInputPort("q_recover", nu)
         # the four outputs come from one evaluation of the inputs per step
         self._command = self.DeclareCacheEntry(
             "command", ValueProducer(allocate=lambda: Value[object](()),
@@ -85,6 +91,12 @@ class CommandSelector(LeafSystem):
         q, v = self.select(self._q_port.Eval(context), self._v_port.Eval(context),
                            self._frozen_port.Eval(context))
         kp, kd = self._kp_port.Eval(context), self._kd_port.Eval(context)
+        if self.recovery:
+            q_recover = self._recover_port.Eval(context)
+            recovering = np.isfinite(q_recover)
+            if recovering.any():
+                q = np.where(recovering, q_recover, q)
+                v = np.where(recovering, 0.0, v)
         if self.overrides:
             mask = self._mask_port.Eval(context) > 0.5
             if mask.any():

@@ -438,21 +438,21 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
         # K <= a fraction of the stiff Kp; B <= a fraction of the explicit PD's stability
         # limit at the plant step, 2 I_drive / time_step
         b_max = a.b_max_stability_ratio * 2.0 * drive_inertia / scenario.plant.time_step
+        faces = contact_surfaces(scenario)
         return AdaptiveGains(robot, kp, kd, a.qp, c.control_period, step,
                              c.impact_force_threshold, a.k_max_stiff_ratio * kp, b_max,
                              a.com_task, a.torso_weight, a.torso_kp, a.impact_window,
                              a.stiff_motors, a.torque_guard, a.airborne_qp,
                              limit_damper=(a.limit_damper_weight, a.limit_interaction_distance,
                                            a.limit_safety_distance, a.limit_damper_joints),
-                             contact_surfaces=(contact_surfaces(scenario)
-                                               if a.contact_normals == "surface" else ()),
+                             contact_surfaces=faces if a.contact_normals == "surface" else (),
                              pd_model_joints=a.pd_model_joints,
                              recovery=_recovery(robot, scenario),
                              select_unchained_at_landing=a.select_unchained_at_landing,
                              head_dampers=(a.head_clearance_weight,
                                            a.head_clearance_interaction_distance,
                                            a.head_clearance_safety_distance),
-                             head_surfaces=contact_surfaces(scenario))
+                             head_surfaces=faces)
     raise ScenarioError(f"unknown method '{method}'")
 
 

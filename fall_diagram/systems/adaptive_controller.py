@@ -82,9 +82,8 @@ class AdaptiveGains(GainController):
             touched bodies other than the soles, once their own speed is low too.
         head_dampers: (weight, interaction distance, safety distance) of the head's
             stopping dampers (``tasks.PlaneClearanceDamperTask``, one per head collision
-            sphere) against the face of ``contact_surfaces`` nearest to the sphere, when
-            one is within the interaction distance (the floor alone without surfaces);
-            weight 0: none.
+            sphere) against the face of ``head_surfaces`` nearest in front of the sphere,
+            when one is within the interaction distance; weight 0 (or no surfaces): none.
         recovery: (after, speed, ramp_time, body indices, com_speed) or None (off): a
             motor leaves S once every touched impact body whose chain holds it has
             touched ``after`` s ago or more, every motor of those chains moves slower
@@ -136,14 +135,12 @@ class AdaptiveGains(GainController):
         self._head_frame = dict(robot.guard_bodies)["head"].body_frame()
         self._head_surfaces = list(head_surfaces)
         if head_dampers[0] > 0:
-            head = dict(robot.guard_bodies)["head"].body_frame()
-            self._head_dampers = [
-                (PlaneClearanceDamperTask(
-                    head, sphere.p_BS, Plane.from_point_normal([0.0, 0.0, 0.0], [0, 0, 1.0]),
-                    radius=sphere.radius, interaction_distance=head_dampers[1],
-                    safety_distance=head_dampers[2], name=f"head_clearance_{i}",
-                    weight=head_dampers[0]), np.asarray(sphere.p_BS, dtype=float),
-                 sphere.radius)
+            self._head_dampers = [PlaneClearanceDamperTask(
+                self._head_frame, sphere.p_BS,
+                Plane.from_point_normal([0.0, 0.0, 0.0], [0, 0, 1.0]),  # set per tick
+                radius=sphere.radius, interaction_distance=head_dampers[1],
+                safety_distance=head_dampers[2], name=f"head_clearance_{i}",
+                weight=head_dampers[0])
                 for i, sphere in enumerate(robot.contact_spheres.get("head", []))]
         nu = robot.nu
         if pd_model_joints not in ("none", "unchained", "non_selected"):
@@ -302,11 +299,10 @@ class AdaptiveGains(GainController):
         kp, kd = self._qp_gains(context, discrete_state, impact_times, recovering)
         if not recovering.any():
             return kp, kd
-        state = discrete_state
-        t0 = state.get_value(self._rec_t_index)
-        q0 = state.get_value(self._rec_q_index)
-        k0 = state.get_value(self._rec_k_index)
-        b0 = state.get_value(self._rec_b_index)
+        t0 = discrete_state.get_value(self._rec_t_index)
+        q0 = discrete_state.get_value(self._rec_q_index)
+        k0 = discrete_state.get_value(self._rec_k_index)
+        b0 = discrete_state.get_value(self._rec_b_index)
         q_frozen = self._frozen_port.Eval(context)
         u = np.clip((context.get_time() - t0) / self._recovery[2], 0.0, 1.0)
         s = u * u * (3.0 - 2.0 * u)
@@ -392,9 +388,8 @@ class AdaptiveGains(GainController):
         selected = tuple(m for m in self._chain_motors(touched)
                          if m not in self._stiff_motors and not recovering[m])
         if recovering.any():  # the posture task's references: the recovery's
-            q_rec = context.get_discrete_state(self._q_recover_index).get_value()
-            q_ref = np.where(recovering & np.isfinite(q_rec), q_rec, q_ref)
-            v_ref = np.where(recovering, 0.0, v_ref)
+            q_ref, v_ref = CommandSelector.recovered(
+                q_ref, v_ref, context.get_discrete_state(self._q_recover_index).get_value())
         if not selected:
             return kp, kd
         sel = np.array(selected, dtype=int)
@@ -484,9 +479,9 @@ class AdaptiveGains(GainController):
             return []
         X = self._head_frame.CalcPoseInWorld(ctx)
         out = []
-        for damper, p_BS, radius in self._head_dampers:
-            p_W = X.multiply(p_BS)
-            best, best_d = None, self._head_reach + radius
+        for damper in self._head_dampers:
+            p_W = X.multiply(damper.p_B)
+            best, best_d = None, self._head_reach + damper.radius
             for face in self._head_surfaces:
                 d = face.signed_distance_to_plane(p_W)
                 if 0.0 < d < best_d and face.contains(p_W):

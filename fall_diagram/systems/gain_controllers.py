@@ -86,17 +86,19 @@ class CommandSelector(LeafSystem):
         frozen = ~np.isnan(q_frozen)
         return (np.where(frozen, q_frozen, q_nominal), np.where(frozen, 0.0, v_nominal))
 
+    @staticmethod
+    def recovered(q, v, q_recover) -> tuple[np.ndarray, np.ndarray]:
+        """(q_ref, v_ref) with the recovery's references where q_recover is finite."""
+        recovering = np.isfinite(q_recover)
+        return np.where(recovering, q_recover, q), np.where(recovering, 0.0, v)
+
     def _calc_command(self, context, value) -> None:
         """(q_ref, v_ref, kp, kd)."""
         q, v = self.select(self._q_port.Eval(context), self._v_port.Eval(context),
                            self._frozen_port.Eval(context))
         kp, kd = self._kp_port.Eval(context), self._kd_port.Eval(context)
         if self.recovery:
-            q_recover = self._recover_port.Eval(context)
-            recovering = np.isfinite(q_recover)
-            if recovering.any():
-                q = np.where(recovering, q_recover, q)
-                v = np.where(recovering, 0.0, v)
+            q, v = self.recovered(q, v, self._recover_port.Eval(context))
         if self.overrides:
             mask = self._mask_port.Eval(context) > 0.5
             if mask.any():

@@ -601,11 +601,20 @@ class AdaptiveConfig:
     # (docs/reproduction.md, "Contact normals on walls"). Floor-only falls are the same
     # with either.
     contact_normals: str = "up"
-    # Motors that keep the stiff gains after an impact although their chain is selected
-    # (beyond the paper). A sole's ankle joints carry the moment with which the floor
-    # rights the body when a foot lands on an edge: compliant, they let the body keep
-    # rotating while the foot slaps flat (docs/method.md, "Phases").
-    stiff_motors: list[str] = dc.field(default_factory=list)
+    # Motors that keep the stiff gains after an impact although their chain is selected:
+    # they stay out of the gain QP's S on the posture frozen at their chain's impact
+    # (beyond the paper, whose S is every joint of an impacting chain). The default: the
+    # wrists. HRP-4's wrist drives (12.4 N m, pitch range +-0.72 rad) cannot carry a hand's
+    # impact, whose contact force acts a few centimetres off their axes: with either gain
+    # setting the wrist pitch brakes at its limit within 30 ms of the touch, so compliance
+    # there buys no softness at the waist (10 ms IMU peak per fall unchanged at the median
+    # over the suite's 48 pushes and 30 wall falls), while a compliant wrist, and the arm
+    # folding over it, reach their stops: stop arrivals per push 3.75 -> 2.94 with the
+    # wrists stiff (stiff method: 3.62), per wall fall 4.77 -> 4.37; the table falls 3.50
+    # -> 3.70 (docs/reproduction.md, "Stiff wrists"). [] = the paper's S. A sole's ankle
+    # joints are the other candidate measured (docs/method.md, "Phases"): not the default.
+    stiff_motors: list[str] = dc.field(default_factory=lambda: [
+        "R_WRIST_Y", "R_WRIST_P", "R_WRIST_R", "L_WRIST_Y", "L_WRIST_P", "L_WRIST_R"])
     # A torso-upright task in the QP (vector orientation of the torso's z axis; beyond the
     # paper): weight 0 = off.
     torso_weight: float = 10.0

@@ -357,10 +357,12 @@ def gain_metrics(fall, logs: dict, m: dict) -> dict:
     recovery = logs.get("recovery_times")
     recovered = (recovery[-1] if recovery is not None and len(recovery)
                  else np.full(robot.nu, -1.0))
+    # motors kept stiff although their chain is selected are not in the QP's S
+    kept_stiff = set(fall.scenario.controller.adaptive.stiff_motors)
     for j in range(robot.nu):
         bodies = [k for k, b in enumerate(robot.impact_bodies)
                   if robot.motors[j] in b.motors and impact_times[k] >= 0]
-        if not bodies:
+        if not bodies or robot.motors[j] in kept_stiff:
             continue
         # the QP's gains end where the joint's recovery starts (the blend is not the QP's)
         end_j = min(end, recovered[j]) if recovered[j] >= 0 else end

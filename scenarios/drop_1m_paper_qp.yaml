@@ -30,6 +30,7 @@ drop_1m_paper_qp:
       recovery: {enabled: false}
       select_unchained_at_landing: false   # the paper's chains stop at the chest
       head_clearance_weight: 0.0           # no head dampers in the paper's QP
+      stiff_motors: []                     # the paper's S: every joint of a chain
       # the paper's eqs. (10)-(15) at the control ticks only: no hold rows, no engagement
       # floor, no gain-rate term, no joint-limit damper, no torque-guard ticks between them,
       # the last gains held while no contact is left (docs/method.md)

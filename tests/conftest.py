@@ -36,7 +36,7 @@ def drop_scenario(duration: float = 1.2, extra: str = ""):
 # controller that takes over once a feet-first landing is absorbed.
 PAPER_QP = ("  controller: {adaptive: {stance: {enabled: false}, torque_guard: null,\n"
             "                recovery: {enabled: false}, select_unchained_at_landing: false,\n"
-            "                head_clearance_weight: 0.0,\n"
+            "                head_clearance_weight: 0.0, stiff_motors: [],\n"
             "                limit_damper_weight: 0.0, airborne_qp: false,\n"
             "                qp: {hold_torque_rows: false, engagement_floor: null,\n"
             "                     gain_rate_weight: 0.0}}}\n")

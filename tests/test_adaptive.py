@@ -268,7 +268,10 @@ def test_torque_guard_keeps_the_promise_when_the_hands_bounce():
     limit at any plant step after its first tick; with neither (the last gains held
     through the bounce, the QP at the control ticks only) the same fall exceeds it. On
     drake 1.58 with DAQP the guard itself also has to act (on drake 1.51.1 with Clarabel
-    this fall's trajectory needs only the QP without contacts)."""
+    this fall's trajectory needs only the QP without contacts). The wrists are in S here
+    (stiff_motors []), as the paper's chains have them: the bouncing hands turn them
+    fastest, and with the default stiff wrists the guard has nothing to do in this fall
+    (tests/test_recovery.py holds the promise at the defaults)."""
     from conftest import SCENARIOS
     from fall_diagram.gain_qp import available_solvers
     from fall_diagram.scenario import load_scenario
@@ -276,6 +279,7 @@ def test_torque_guard_keeps_the_promise_when_the_hands_bounce():
 
     def metrics(off):
         s = load_scenario(SCENARIOS / "push_forward.yaml")
+        s.controller.adaptive.stiff_motors = []
         if off:
             s.controller.adaptive.torque_guard = None
             s.controller.adaptive.airborne_qp = False

@@ -349,11 +349,13 @@ def test_a_diagonal_backward_push_the_floor_dampers_slow_the_head_down():
 
 
 def test_with_the_trunk_in_the_gain_qp_its_head_dampers_slow_the_head_down():
-    """The same diagonal backward push with the defaults: the chest and neck are in the
-    gain QP's S from the landing, and the head sinks onto the floor a second after it.
-    The gain QP's head dampers (controller.adaptive.head_clearance_weight) slow it down:
-    on drake 1.58 with DAQP it touches at 0.26 m/s against 0.54 without them, on drake
-    1.51.1 with Clarabel at 0.60 against 0.72."""
+    """The same diagonal backward push with the defaults but the wrists in S (the
+    paper's chains; the default stiff wrists keep this push's head off the floor with or
+    without the dampers): the chest and neck are in the gain QP's S from the landing, and
+    the head sinks onto the floor a second after it. The gain QP's head dampers
+    (controller.adaptive.head_clearance_weight) slow it down: on drake 1.58 with DAQP it
+    touches at 0.26 m/s against 0.54 without them, on drake 1.51.1 with Clarabel at 0.60
+    against 0.72."""
     from fall_diagram.simulate import run
 
     def fall(weight: float):
@@ -361,6 +363,9 @@ def test_with_the_trunk_in_the_gain_qp_its_head_dampers_slow_the_head_down():
         s.pushes[0].force = [-212.13203435596424, -212.13203435596424, 0.0]
         s.duration = 3.0
         s.controller.adaptive.head_clearance_weight = weight
+        # the wrists in S (the paper's chains): with the default stiff wrists this
+        # push's head stays off the floor with or without the dampers
+        s.controller.adaptive.stiff_motors = []
         return run(s, "adaptive", record=False).metrics
 
     default = load_scenario(SCENARIOS / "push_forward.yaml").controller.adaptive
@@ -405,11 +410,13 @@ def _forward_push_frozen(freeze: str, method: str = "adaptive"):
 
     s = load_scenario(SCENARIOS / "push_forward.yaml")
     s.controller.freeze_at_landing = freeze
-    # the adaptive trunk's own choice (in S from the landing) and the recovery after the
-    # absorption off (tests/test_recovery.py), so that the freeze alone decides what the
-    # chest does after the landing
+    # the adaptive trunk's own choice (in S from the landing), the recovery after the
+    # absorption and the stiff wrists off (tests/test_recovery.py), so that the freeze
+    # alone decides what the chest does after the landing (the wrists in S, as before the
+    # stiff wrists: with them stiff this fall's chest stays off its stop either way)
     s.controller.adaptive.select_unchained_at_landing = False
     s.controller.adaptive.recovery.enabled = False
+    s.controller.adaptive.stiff_motors = []
     return run(s, method, duration=2.0, record=False)
 
 

@@ -1,6 +1,6 @@
-"""The adaptive method's recovery after the absorption (controller.adaptive.recovery):
-in closed loop, the forward push onto the hands, run 1.6 s past the landing (the
-scenario's 2.5 s)."""
+"""The adaptive method's recovery after the absorption (controller.adaptive.recovery)
+and its stiff wrists (controller.adaptive.stiff_motors): in closed loop, the forward push
+onto the hands, run 1.6 s past the landing (the scenario's 2.5 s)."""
 
 import functools
 
@@ -53,8 +53,10 @@ def test_each_landed_arm_recovers_once_still_to_the_stiff_gains_on_the_reached_p
     kp_stiff, kd_stiff = stiff_gains(robot, s)
     arms = [k for k, b in enumerate(robot.impact_bodies) if b.name.endswith("hand")]
     assert all(impacts[k] >= 0 for k in arms), impacts
+    kept_stiff = set(s.controller.adaptive.stiff_motors)  # out of S: nothing to recover
     for k in arms:
-        motors = [robot.motor(m) for m in robot.impact_bodies[k].motors]
+        motors = [robot.motor(m) for m in robot.impact_bodies[k].motors
+                  if m not in kept_stiff]
         t0 = starts[motors]
         assert np.all(t0 == t0[0]) and t0[0] >= impacts[k] + rec.after - 1e-9, (t0, impacts)
         i0 = int(np.argmin(np.abs(t - t0[0])))
@@ -104,3 +106,49 @@ def test_the_trunk_selected_at_the_landing_complies_then_recovers_off_its_stops(
                 if k >= k_land and j in trunk]
     assert not arrivals, arrivals
     assert m["qp_failures"] == 0
+
+
+@functools.lru_cache(maxsize=None)
+def forward_push_compliant_wrists():
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "push_forward.yaml")
+    s.controller.adaptive.stiff_motors = []  # the paper's S: the whole arm chain
+    return run(s, "adaptive", record=False)
+
+
+def test_stiff_wrists_keep_the_hands_impact_off_the_wrist_stops_at_the_same_waist_shock():
+    """The default keeps the wrists stiff after the hands land (out of the gain QP's S).
+    In the forward push, with the wrists in S as the paper's chains have them, both
+    wrists' pitch reaches its stop about 0.1 s after the hands land, at more than 3 rad/s
+    (5.4-5.7 on drake 1.58 with DAQP and on 1.51.1 with Clarabel), the drive braking at
+    its 12.4 N m; with the defaults no joint of either arm does, and the waist's 10 ms IMU
+    peak stays within 5 % (126 against 125 m/s²): the wrist's compliance bought no
+    softness. Over the suite's pushes, walls and tables: docs/reproduction.md."""
+    from fall_diagram.metrics import stop_arrivals
+
+    s, r = forward_push_recovering()
+    free = forward_push_compliant_wrists()
+    wrists = {"R_WRIST_P", "L_WRIST_P"}
+    assert wrists <= set(s.controller.adaptive.stiff_motors)
+
+    def arm_arrivals(result):
+        robot, logs, q, v = _state(result)
+        k_land = int(np.searchsorted(logs["t"], result.metrics["landing_time_s"]))
+        arms = {m for b in robot.impact_bodies if b.name.endswith("hand") for m in b.motors}
+        return [(robot.motors[j], speed) for k, j, speed
+                in stop_arrivals(q, v, robot.lower, robot.upper)
+                if k >= k_land and robot.motors[j] in arms]
+
+    for m in (r.metrics, free.metrics):
+        assert m["first_contact_body"] in ("r_hand", "l_hand"), m["impact_times_s"]
+        assert m["sim_time_s"] > m["landing_time_s"] + 1.5
+        assert m["qp_failures"] == 0
+    compliant = arm_arrivals(free)
+    assert {j for j, speed in compliant if speed > 3.0} >= wrists, compliant
+    assert arm_arrivals(r) == []
+    # the torque promise over the selected joints (the wrists, stiff, are not in S: their
+    # unclipped stiff PD torque is no QP's promise)
+    assert r.metrics["max_selected_torque_ratio"] <= 1.05, r.metrics["max_selected_torque_ratio"]
+    peak, peak_free = (x.metrics["peak_imu_accel_filtered_norm_mps2"] for x in (r, free))
+    assert abs(peak / peak_free - 1.0) < 0.05, (peak, peak_free)

@@ -246,6 +246,14 @@ class ReshapingConfig:
     # the QP plans heel forces that the compliant pads cannot give (docs/reproduction.md,
     # "Where the pushes' stop arrivals come from").
     sole_corner_contact_height: float = 0.002
+    # From the landing (the first impact of a body other than a sole) on, the pre-impact
+    # QP also takes the contact points of every landed impact body that touches (hands,
+    # knees) as contacts, each with the normal of the face it is on, so that its plan for
+    # the motors still following it (the legs; the trunk for the methods that do not
+    # select it) has the body carried by the hands as it is, not by the soles alone
+    # (beyond the paper; an option, off by default: docs/reproduction.md, "Landed
+    # contacts in the pre-impact QP").
+    landed_contacts: bool = False
     # Fall type: None = the nearer of front and back (paper IV-C.1, Fig. 3); True = front;
     # False = back.
     front: Optional[bool] = None

@@ -355,8 +355,11 @@ def _make_reshaper(robot: Robot, scenario: Scenario, q_init: np.ndarray, surface
     c = scenario.controller
     soles = {k: robot.contact_points(k) for k, b in enumerate(robot.impact_bodies)
              if b.name.endswith("sole")}
+    landed = {k: robot.contact_points(k) for k, b in enumerate(robot.impact_bodies)
+              if not b.name.endswith("sole")}
     return Reshaper(robot, c.reshaping, q_init, c.control_period, soles, surfaces,
-                    c.impact_force_threshold, kp, kd, scenario.environment.floor_height)
+                    c.impact_force_threshold, kp, kd, scenario.environment.floor_height,
+                    landed_points=landed, contact_faces=contact_surfaces(scenario))
 
 
 def _recovery(robot: Robot, scenario: Scenario):

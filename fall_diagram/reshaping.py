@@ -13,7 +13,7 @@ q_ref, v_ref for the motors that have not touched yet.
 import numpy as np
 
 from fall_diagram.config import ReshapingConfig
-from fall_diagram.landing import HANDS, closest_point
+from fall_diagram.landing import HANDS, closest_point, surface_touched
 from fall_diagram.preimpact_qp import PreImpactQp, geometry_pairs_by_name
 from fall_diagram.qp_core import ContactPoint
 from fall_diagram.tasks import (
@@ -69,8 +69,13 @@ class Reshaper:
     def __init__(self, robot, config: ReshapingConfig, q_init: np.ndarray, period: float,
                  sole_points: dict[int, list[ContactPoint]], surfaces: list,
                  contact_threshold: float, kp: np.ndarray, kd: np.ndarray,
-                 floor_height: float):
+                 floor_height: float, landed_points: dict[int, list[ContactPoint]] | None = None,
+                 contact_faces=()):
         self.robot = robot
+        # with config.landed_contacts: impact body number -> its contact points (the
+        # bodies other than soles), and every face they can touch (for the normals)
+        self.landed_points = dict(landed_points or {})
+        self.contact_faces = list(contact_faces)
         self.kp = np.asarray(kp, dtype=float)
         self.kd = np.asarray(kd, dtype=float)
         self.floor_height = float(floor_height)
@@ -238,13 +243,33 @@ class Reshaper:
         return touching_sole_points(self.robot, ctx, self.sole_points, soles_touching,
                                     self.floor_height, self.config.sole_corner_contact_height)
 
+    def touching_landed_points(self, ctx, landed: list[int]) -> list[ContactPoint]:
+        """The contact points of the landed impact bodies in `landed` (numbers of
+        ``landed_points``), each body's with the normal of the face nearest its points'
+        centroid (world up where none is within reach)."""
+        points = []
+        plant = self.robot.plant
+        for k in landed:
+            mine = self.landed_points.get(k, [])
+            if not mine:
+                continue
+            frame = plant.GetFrameByName(mine[0].body_name, self.robot.model_instance)
+            centroid = frame.CalcPoseInWorld(ctx).multiply(
+                np.mean([p.p_BC for p in mine], axis=0))
+            face = surface_touched(self.contact_faces, centroid) if self.contact_faces else None
+            n = face.normal_W.tolist() if face is not None else [0.0, 0.0, 1.0]
+            points += [ContactPoint(p.body_name, list(p.p_BC), n) for p in mine]
+        return points
+
     def step(self, kinematics, d_f: np.ndarray, plan, soles_touching: list[int],
-             query_object=None, released_motors=()):
+             query_object=None, released_motors=(), landed_touching=()):
         """(q_ref, v_ref) per motor for this tick, and the QP solution.
 
         released_motors: the motors of the chains in their post-impact stage (their
         references come from elsewhere): the QP drops their joint limits and the
-        self-collision dampers they move (``PreImpactQp.solve``).
+        self-collision dampers they move (``PreImpactQp.solve``). landed_touching: the
+        landed impact bodies (not soles) touching now; with config.landed_contacts their
+        points are contacts too.
 
         The references make the stiff PD give the QP's torque tau* at the tick:
         v_ref = v + qdd T (the velocity one control period ahead) and
@@ -254,6 +279,8 @@ class Reshaper:
         ctx = kinematics.context
         tasks = self.tasks_for(ctx, d_f, plan)
         points = self.touching_points(ctx, soles_touching)
+        if self.config.landed_contacts and len(landed_touching):
+            points = points + self.touching_landed_points(ctx, list(landed_touching))
         pairs = self.pairs if query_object is not None else None
         released = robot.v_index[np.asarray(released_motors, dtype=int)]
         sol = self.qp.solve(ctx, points, tasks, pairs, query_object, released)

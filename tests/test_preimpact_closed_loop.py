@@ -225,7 +225,7 @@ def test_a_sole_retouch_in_a_detected_fall_is_a_support_not_an_impact():
     assert not rule["torso_contact"] and not rule["head_contact"]
 
 
-def _wall_behind(wall_tasks: bool, trunk_in_s: bool = True):
+def _wall_behind(wall_tasks: bool, trunk_in_s: bool = True, landed_contacts: bool = False):
     """A 188 N push to the back-left towards a wall 0.88 m away (fall suite, walls family,
     sample 2), for 2 s: the hands land at 0.72 s and the run goes on 1.28 s after it."""
     from fall_diagram.simulate import run
@@ -235,6 +235,7 @@ def _wall_behind(wall_tasks: bool, trunk_in_s: bool = True):
     s.environment.boxes[0].rpy = [0.0, 0.0, -2.73740]
     s.pushes[0].force = [-149.594, -113.927, 0.0]
     s.controller.adaptive.select_unchained_at_landing = trunk_in_s
+    s.controller.reshaping.landed_contacts = landed_contacts
     if not wall_tasks:
         s.controller.reshaping.wall_approach_weight = 0.0
         s.controller.reshaping.head_clearance_weight = 0.0
@@ -250,7 +251,9 @@ def test_a_backward_fall_against_a_wall_lands_on_the_hands_not_the_head():
     landing and its pelvis and torso reach the floor (the pre-impact stage, which still
     drives the legs, plans them for a chest that no longer follows it; docs/
     reproduction.md, "Recovery after the absorption"); with the trunk following the
-    pre-impact stage nothing but the hands touches."""
+    pre-impact stage nothing but the hands touches, and so with the trunk in S when the
+    pre-impact QP takes the landed hands as contacts (reshaping.landed_contacts, an
+    option): its plan for the legs then has the body carried by the hands on the wall."""
     on, off = _wall_behind(True), _wall_behind(False, trunk_in_s=False)
     assert on["first_contact_body"] in ("r_hand", "l_hand"), on["guard_contact_times_s"]
     assert on["landing_plan"]["hands"]["r_hand"]["surface"] == "wall/back"
@@ -259,6 +262,11 @@ def test_a_backward_fall_against_a_wall_lands_on_the_hands_not_the_head():
     assert on["preimpact_qp_failures"] == 0 and on["qp_failures"] == 0
     following = _wall_behind(True, trunk_in_s=False)
     assert not following["head_contact"] and not following["torso_contact"]
+    landed = _wall_behind(True, landed_contacts=True)
+    assert landed["first_contact_body"] in ("r_hand", "l_hand")
+    assert not landed["head_contact"] and not landed["torso_contact"], \
+        landed["guard_contact_times_s"]
+    assert landed["preimpact_qp_failures"] == 0 and landed["qp_failures"] == 0
     assert off["first_contact_body"] == "head" and off["head_impact_speed_mps"] > 2.0
     # the same post-impact stage (the trunk following the pre-impact stage) for both
     assert following["peak_imu_accel_z_filtered_mps2"] < off["peak_imu_accel_z_filtered_mps2"]

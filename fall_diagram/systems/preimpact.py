@@ -84,6 +84,9 @@ class PreImpactController(TickedController):
         plan = self._plan_port.Eval(context)
         forces = self._forces_port.Eval(context)
         soles = [k for k in self._soles if forces[k] > self.reshaper.contact_threshold]
+        # the landed bodies touching now (not soles): contacts too with landed_contacts
+        landed = [k for k in self.reshaper.landed_points
+                  if impact_times[k] >= 0 and forces[k] > self.reshaper.contact_threshold]
         query = self._query_port.Eval(context) if self.reshaper.pairs else None
         result, sol = None, None
         if kinematics.finite:
@@ -91,7 +94,7 @@ class PreImpactController(TickedController):
                 released = self.robot.chain_motors_of_bodies(
                     list(np.flatnonzero(impact_times >= 0)))
                 result, sol = self.reshaper.step(kinematics, FALL_STATE.get(fall, "d_f"), plan,
-                                                 soles, query, released)
+                                                 soles, query, released, landed)
             except Exception:  # noqa: BLE001 - a failed tick must never stop the fall
                 result, sol = None, None
         status = context.get_discrete_state(self._status_index).get_value()

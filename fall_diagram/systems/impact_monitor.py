@@ -26,7 +26,10 @@ class ImpactMonitor(LeafSystem):
 
     Runs at the plant step. An impact body touches when the normal force of the contacts
     involving it exceeds ``force_threshold``; it impacts when it touches after having been
-    free (a sole resting on the floor at the start does not impact until it has left it). ``impact_times[k]`` is the time of body k's
+    free for ``min_free_time`` (a sole resting on the floor at the start does not impact
+    until it has left it; a body out of contact at the start counts as free from the
+    start, so a sole whose pads reach the threshold a few steps in does not impact either).
+    ``impact_times[k]`` is the time of body k's
     first touch (-1 before). ``q_frozen`` holds, for each motor of an impacted body's chain,
     the joint position at the plant step just before that chain's first impact (NaN for
     motors not frozen yet): the reference the compliant PD holds (paper V: "q_ref is set to
@@ -144,7 +147,11 @@ class ImpactMonitor(LeafSystem):
         touching = forces[: len(times)] > self._threshold
         free_since = state.get_value(self._free_since_index)
         if first:
-            free_since = np.where(touching, -1.0, -self._min_free_time - 1.0)
+            # out of contact at the start: free since the start, so that a sole settling
+            # onto the floor in the first steps (its pads' force crosses the threshold a
+            # step or two in at a small plant step) does not impact, while a body that
+            # starts in the air (a drop) does when it lands after min_free_time
+            free_since = np.where(touching, -1.0, t)
         support = np.zeros(len(times), dtype=bool)
         if self._fall_port is not None:
             fall = self._fall_port.Eval(context)

@@ -294,6 +294,21 @@ def surface_touched(surfaces: Sequence[Surface], p_W, reach: float = 0.1) -> Sur
     return best
 
 
+def on_touched_face(points: Sequence, X_WB, surfaces: Sequence[Surface]) -> list:
+    """The contact points (``qp_core.ContactPoint``, all on one body whose world pose is
+    X_WB) with the normal of the surface their centroid touches (``surface_touched``);
+    unchanged where no surface is within reach or none is given."""
+    points = list(points)
+    if not points or not surfaces:
+        return points
+    centroid = X_WB.multiply(np.mean([p.p_BC for p in points], axis=0))
+    surface = surface_touched(surfaces, centroid)
+    if surface is None:
+        return points
+    n = surface.normal_W.tolist()
+    return [dc.replace(p, p_BC=list(p.p_BC), normal_W=n) for p in points]
+
+
 # --- the falling stick (IV-B) ------------------------------------------------------------
 
 

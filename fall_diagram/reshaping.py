@@ -13,7 +13,7 @@ q_ref, v_ref for the motors that have not touched yet.
 import numpy as np
 
 from fall_diagram.config import ReshapingConfig
-from fall_diagram.landing import HANDS, closest_point, surface_touched
+from fall_diagram.landing import HANDS, closest_point, on_touched_face
 from fall_diagram.preimpact_qp import PreImpactQp, geometry_pairs_by_name
 from fall_diagram.qp_core import ContactPoint
 from fall_diagram.tasks import (
@@ -254,11 +254,7 @@ class Reshaper:
             if not mine:
                 continue
             frame = plant.GetFrameByName(mine[0].body_name, self.robot.model_instance)
-            centroid = frame.CalcPoseInWorld(ctx).multiply(
-                np.mean([p.p_BC for p in mine], axis=0))
-            face = surface_touched(self.contact_faces, centroid) if self.contact_faces else None
-            n = face.normal_W.tolist() if face is not None else [0.0, 0.0, 1.0]
-            points += [ContactPoint(p.body_name, list(p.p_BC), n) for p in mine]
+            points += on_touched_face(mine, frame.CalcPoseInWorld(ctx), self.contact_faces)
         return points
 
     def step(self, kinematics, d_f: np.ndarray, plan, soles_touching: list[int],

@@ -8,7 +8,7 @@ from pydrake.systems.framework import EventStatus
 
 from fall_diagram.config import GainQpConfig
 from fall_diagram.gain_qp import GainQp
-from fall_diagram.landing import surface_touched
+from fall_diagram.landing import on_touched_face
 from fall_diagram.layouts import QP_STATUS
 from fall_diagram.qp_core import ContactPoint
 from fall_diagram.robot import Robot
@@ -461,14 +461,8 @@ class AdaptiveGains(GainController):
             if not self._surfaces or not mine:
                 points += mine
                 continue
-            X = self._impact_bodies[k].EvalPoseInWorld(ctx)
-            centroid = X.multiply(np.mean([p.p_BC for p in mine], axis=0))
-            surface = surface_touched(self._surfaces, centroid)
-            if surface is None:
-                points += mine
-                continue
-            n = surface.normal_W.tolist()
-            points += [ContactPoint(p.body_name, list(p.p_BC), n) for p in mine]
+            points += on_touched_face(mine, self._impact_bodies[k].EvalPoseInWorld(ctx),
+                                      self._surfaces)
         return points
 
     def _active_head_dampers(self, ctx) -> list:

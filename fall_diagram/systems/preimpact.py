@@ -85,8 +85,9 @@ class PreImpactController(TickedController):
         forces = self._forces_port.Eval(context)
         soles = [k for k in self._soles if forces[k] > self.reshaper.contact_threshold]
         # the landed bodies touching now (not soles): contacts too with landed_contacts
-        landed = [k for k in self.reshaper.landed_points
-                  if impact_times[k] >= 0 and forces[k] > self.reshaper.contact_threshold]
+        landed = ([k for k in self.reshaper.landed_points
+                   if impact_times[k] >= 0 and forces[k] > self.reshaper.contact_threshold]
+                  if self.reshaper.config.landed_contacts else [])
         query = self._query_port.Eval(context) if self.reshaper.pairs else None
         result, sol = None, None
         if kinematics.finite:

@@ -135,8 +135,11 @@ def test_a_second_run_of_the_campaign_gives_identical_rows(smoke_local, tmp_path
         proc = cli("sweep", SMOKE, "--backend", "ray", "--workers", 2, "--out", tmp_path)
         assert "on ray with 2 workers" in proc.stderr
         engine = "ray"
+    rows = pd.read_parquet(tmp_path / "results.parquet")
+    # a run that did not finish (a timeout on a loaded machine) is named, not a frame diff
+    assert (rows["status"] == "ok").all(), rows.loc[rows["status"] != "ok", ["run_id", "status"]]
     first = science(pd.read_parquet(smoke_local / "results.parquet"))
-    second = science(pd.read_parquet(tmp_path / "results.parquet"))
+    second = science(rows)
     pd.testing.assert_frame_equal(first, second)
     assert json.loads((tmp_path / "manifest.json").read_text())["engine"] == engine
 
@@ -183,15 +186,15 @@ failures:
   - name: diverges        # a push of 1e300 N: the state becomes non-finite
     scenario: {{file: {push}}}
     set: {{push_force: 1.0e+300, push_start: 0.05}}
-  - name: slow            # a whole fall, 6 s of it: takes longer than the 4 s limit
-    scenario: {{file: {push}}}   # (falls with the pre-impact stage run below real time)
+  - name: slow            # a whole fall and 30 s lying on the floor: longer than the 4 s
+    scenario: {{file: {push}}}   # limit (a fall with the pre-impact stage runs near real time)
     set: {{push_force: 250.0, stop_at_rest.enabled: false}}
 """
 
 
 def test_failed_runs_are_recorded_and_the_campaign_goes_on(tmp_path):
     path = tmp_path / "failures.yaml"
-    path.write_text(FAILURES.format(duration=6.0, push=REPO / "scenarios" / "push_forward.yaml"))
+    path.write_text(FAILURES.format(duration=30.0, push=REPO / "scenarios" / "push_forward.yaml"))
     out = tmp_path / "out"
     proc = cli("sweep", path, "--workers", 2, "--out", out)
     assert "4 runs done (3 not ok)" in proc.stdout

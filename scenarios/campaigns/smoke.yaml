@@ -4,7 +4,8 @@
 smoke:
   methods: [stiff, adaptive]
   duration: 3.0
-  run_time_limit: 120.0
+  # generous: the tests run it beside other test files (and Ray's start) on two cores
+  run_time_limit: 600.0
   families:
   - name: drops          # feet first from 0.6 m, tilted and moving: every method
     scenario: {file: ../drop_1m.yaml, name: drop_1m}

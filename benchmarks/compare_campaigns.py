@@ -78,6 +78,17 @@ def compare(a: pd.DataFrame, b: pd.DataFrame, methods=None) -> str:
         same &= x.isna() | y.isna() | (x.astype("boolean") == y.astype("boolean")).fillna(False)
     lines += ["", f"Runs with the same topple, stop arrival, leg/torso stop arrival and head "
               f"contact: {int(same.sum())} / {len(same)} ({same.mean() * 100:.0f} %)"]
+    differ = same.index[~same.to_numpy()]
+    if len(differ):
+        lines += ["", "The runs that differ (A -> B):", ""]
+        for idx in differ:
+            changes = []
+            for name in ("toppled", "stop arrival", "leg/torso stop arrival", "head contact"):
+                x, y = OUTCOMES[name](a.loc[[idx]]).iloc[0], OUTCOMES[name](b.loc[[idx]]).iloc[0]
+                if pd.notna(x) and pd.notna(y) and bool(x) != bool(y):
+                    changes.append(f"{name} {bool(x)} -> {bool(y)}")
+            run = a.loc[[idx]]["run_id"].iloc[0] if "run_id" in a else "/".join(map(str, idx))
+            lines.append(f"- {run} ({idx[1]}): " + ", ".join(changes))
     lines += ["", "| method | metric | median A | median B |", "|---|---|---|---|"]
     for method in methods:
         am = a.xs(method, level="method")

@@ -768,6 +768,10 @@ class RecordingConfig:
     # Camera position relative to the release point on the floor (m); it looks at the point
     # 0.6 m above the release point.
     camera_offset: list[float] = dc.field(default_factory=lambda: [2.2, -2.6, 1.4])
+    # Where a box (a wall, say) stands between that camera and the robot (its waist and head
+    # above the release point), turn the offset about the vertical through the release point
+    # by 15 degree steps, alternately either way, to the first clear direction.
+    camera_clear_of_boxes: bool = True
 
 
 @dc.dataclass

@@ -106,6 +106,52 @@ class FallDiagram:
             self.plant.SetPositionsAndVelocities(plant_context, d.instance, x)
 
 
+
+# What the recording's camera must see: the robot at its waist and head heights (m above the
+# release point), there and on a circle of CAMERA_SIGHT_RADIUS (m) around it, where the
+# hands land in the first moments of a fall.
+CAMERA_SIGHT_HEIGHTS = (0.6, 1.3)
+CAMERA_SIGHT_RADIUS = 0.4
+
+
+def segment_hits_box(a: np.ndarray, b: np.ndarray, box) -> bool:
+    """Whether the segment a-b (world, m) passes through the box (`BoxConfig`: centre, rpy,
+    size): the slab test in the box's frame."""
+    X_WB = RigidTransform(RollPitchYaw(box.rpy), box.center)
+    X_BW = X_WB.inverse()
+    p, q = X_BW @ np.asarray(a, float), X_BW @ np.asarray(b, float)
+    d, half = q - p, 0.5 * np.asarray(box.size, float)
+    lo, hi = 0.0, 1.0
+    for k in range(3):
+        if abs(d[k]) < 1e-12:
+            if abs(p[k]) > half[k]:
+                return False
+            continue
+        t0, t1 = sorted(((-half[k] - p[k]) / d[k], (half[k] - p[k]) / d[k]))
+        lo, hi = max(lo, t0), min(hi, t1)
+        if lo > hi:
+            return False
+    return True
+
+
+def camera_position(base: np.ndarray, offset, boxes, clear_of_boxes: bool = True) -> np.ndarray:
+    """The recording's camera: `base + offset`, or, with `clear_of_boxes` and a box in a
+    line of sight to the robot (CAMERA_SIGHT_HEIGHTS above `base` and on the circle of
+    CAMERA_SIGHT_RADIUS around it), the offset turned about the vertical through `base`, by
+    15 degree steps alternately either way, to the first direction with every line of sight
+    clear (the offset as given when none is)."""
+    base, offset = np.asarray(base, float), np.asarray(offset, float)
+    ring = [(0.0, 0.0)] + [(CAMERA_SIGHT_RADIUS * np.cos(a), CAMERA_SIGHT_RADIUS * np.sin(a))
+                           for a in np.radians(np.arange(0.0, 360.0, 45.0))]
+    targets = [base + [x, y, h] for x, y in ring for h in CAMERA_SIGHT_HEIGHTS]
+    turns = [0.0] + [s * k * 15.0 for k in range(1, 13) for s in (1.0, -1.0)][:-1]
+    for deg in turns if clear_of_boxes and boxes else [0.0]:
+        c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+        camera = base + [c * offset[0] - s * offset[1], s * offset[0] + c * offset[1], offset[2]]
+        if not any(segment_hits_box(camera, t, box) for t in targets for box in boxes):
+            return camera
+    return base + offset
+
 def _add_robot(plant: MultibodyPlant, scenario: Scenario):
     model = scenario.model
     parser = make_parser(plant, [resolve_path(scenario, p) for p in model.package_xmls])
@@ -739,9 +785,11 @@ def MakeFallDiagram(
             cparams.publish_period = params.publish_period
             cparams.newtons_per_meter = rec.contact_newtons_per_meter
             ContactVisualizer.AddToBuilder(builder, plant, meshcat, cparams)
-        # the camera framed on the robot's release point
+        # the camera framed on the robot's release point, turned clear of the boxes
         base = np.array([*scenario.initial.base_xy, scenario.environment.floor_height])
-        meshcat.SetCameraPose(base + np.array(rec.camera_offset), base + [0.0, 0.0, 0.6])
+        camera = camera_position(base, rec.camera_offset, scenario.environment.boxes,
+                                 rec.camera_clear_of_boxes)
+        meshcat.SetCameraPose(camera, base + [0.0, 0.0, 0.6])
     diagram = builder.Build()
     diagram.set_name(f"fall_diagram[{scenario.name}:{method}]")
     return FallDiagram(

@@ -23,6 +23,7 @@ from typing import Any
 from pydrake.common.yaml import yaml_load, yaml_load_typed
 
 from fall_diagram.config import METHODS, Scenario
+from fall_diagram.robot import HRP4_MOTORS
 
 __all__ = ["METHODS", "Scenario", "ScenarioError", "load_scenario", "scenario_names",
            "check_against_schema", "validate_scenario", "resolve_path"]
@@ -252,9 +253,8 @@ def validate_scenario(s: Scenario, where: str) -> None:
     _check(s.actuators.model in ("rigid", "series_elastic"), where, "actuators.model",
            "'rigid' or 'series_elastic'")
     _check(s.actuators.damping_ratio >= 0, where, "actuators.damping_ratio", "must be >= 0")
-    from fall_diagram.robot import HRP4_MOTORS as _MOTORS
     for motor, k in s.actuators.gear_stiffness.items():
-        _check(motor in _MOTORS, where, f"actuators.gear_stiffness.{motor}",
+        _check(motor in HRP4_MOTORS, where, f"actuators.gear_stiffness.{motor}",
                "is not an HRP-4 motor name")
         _check(k > 0, where, f"actuators.gear_stiffness.{motor}", "must be > 0")
     _check(s.model.hydroelastic_modulus > 0, where, "model.hydroelastic_modulus", "must be > 0")
@@ -286,8 +286,6 @@ def validate_scenario(s: Scenario, where: str) -> None:
     _check(r.com_speed is None or r.com_speed > 0, where,
            "controller.adaptive.recovery.com_speed", "must be > 0 (m/s), or null")
     _check(r.ramp_time > 0, where, "controller.adaptive.recovery.ramp_time", "must be > 0 (s)")
-    from fall_diagram.robot import HRP4_MOTORS
-
     for i, name in enumerate(c.adaptive.stiff_motors):
         _check(name in HRP4_MOTORS, where, f"controller.adaptive.stiff_motors[{i}]",
                f"'{name}' is not an HRP-4 motor ({', '.join(HRP4_MOTORS)})")

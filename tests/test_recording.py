@@ -98,3 +98,49 @@ def test_html_renders_in_headless_chromium(recorded, tmp_path):
     # and the floor are grey)
     blue = sum(n for n, (r, g, b) in colors if b > 150 and b > r + 60 and b > g + 30)
     assert blue > 30, f"no robot in the screenshot (blue pixels: {blue})"
+
+
+def test_the_camera_turns_until_no_box_hides_the_robot():
+    """The wall of fall_wall.yaml stands between the default camera and the robot; the
+    recording's camera is turned until every line of sight to the robot is clear."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from fall_diagram.config import BoxConfig
+    from fall_diagram.diagram import (
+        CAMERA_SIGHT_HEIGHTS,
+        camera_position,
+        segment_hits_box,
+    )
+    from fall_diagram.scenario import load_scenario
+
+    s = load_scenario(Path(__file__).parents[1] / "scenarios" / "fall_wall.yaml")
+    base = np.array([*s.initial.base_xy, s.environment.floor_height])
+    offset = np.array(s.recording.camera_offset)
+    wall = s.environment.boxes[0]
+    assert segment_hits_box(base + offset, base + [0, 0, CAMERA_SIGHT_HEIGHTS[0]], wall)
+    camera = camera_position(base, offset, [wall])
+    assert not np.allclose(camera, base + offset)
+    assert np.isclose(np.linalg.norm(camera - base), np.linalg.norm(offset))  # turned only
+    for h in CAMERA_SIGHT_HEIGHTS:
+        assert not segment_hits_box(camera, base + [0, 0, h], wall)
+    # off: the offset as given
+    assert np.allclose(camera_position(base, offset, [wall], clear_of_boxes=False), base + offset)
+    # the slab test against sampling the segment, on a turned and tilted box
+    box = BoxConfig(center=[1.0, 0.5, 0.8], rpy=[0.3, -0.2, 0.7], size=[0.4, 1.0, 0.6])
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    X_BW = RigidTransform(RollPitchYaw(box.rpy), box.center).inverse()
+    rng = np.random.default_rng(0)
+    hits, missed_grazes = 0, 0
+    for _ in range(300):
+        a, b = rng.uniform(-1.0, 3.0, 3), rng.uniform(-1.0, 3.0, 3)
+        inside = [np.all(np.abs(X_BW @ (a + t * (b - a))) <= 0.5 * np.array(box.size))
+                  for t in np.linspace(0.0, 1.0, 2001)]
+        slab = segment_hits_box(a, b, box)
+        # the samples can miss a graze of a corner (the slab test sees it), never the reverse
+        assert slab or not any(inside), (a, b)
+        missed_grazes += slab and not any(inside)
+        hits += any(inside)
+    assert hits > 10 and missed_grazes <= 2  # the draw exercised both cases

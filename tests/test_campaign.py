@@ -25,6 +25,7 @@ from fall_diagram.campaign.runner import CRASHED, DIVERGED, ERROR, OK, TIMEOUT
 from fall_diagram.campaign.spec import CampaignError, load_campaign
 from fall_diagram.campaign.sweep import run_campaign
 from fall_diagram.metrics import is_timing_key
+from fall_diagram.scenario import load_scenario
 
 SMOKE = REPO / "scenarios" / "campaigns" / "smoke.yaml"
 SUITE = REPO / "scenarios" / "campaigns" / "fall_suite.yaml"
@@ -203,6 +204,9 @@ def test_failed_runs_are_recorded_and_the_campaign_goes_on(tmp_path):
     assert df.loc["raises", "status"] == ERROR and "R_KNEE_P" in df.loc["raises", "error"]
     assert df.loc["diverges", "status"] == DIVERGED and "diverged" in df.loc["diverges", "error"]
     assert df.loc["slow", "status"] == TIMEOUT and "wall-time limit" in df.loc["slow", "error"]
+    # the family's set of stop_at_rest.enabled is what its run got, not the campaign's on
+    slow = load_scenario(out / "runs" / df.loc["slow", "run_id"] / "scenario.yaml")
+    assert not slow.stop_at_rest.enabled and slow.duration == 30.0
     # a failed run has its folder (its scenario, no metrics) and is listed in the report
     failed = out / "runs" / df.loc["raises", "run_id"]
     assert (failed / "scenario.yaml").is_file() and not (failed / "metrics.json").exists()

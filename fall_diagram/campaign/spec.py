@@ -329,14 +329,16 @@ def _family_runs(c: CampaignConfig, family: FamilyConfig, campaign_dir: Path,
     runs = []
     for i, point in enumerate(fall_points(family)):
         raw = copy.deepcopy(raw_base)
-        try:
-            apply_parameters(raw, point, family.obstacle)
-        except ValueError as e:
-            raise CampaignError(f"{where}: {e}") from None
+        # the campaign's run settings first, the fall's values over them: a family's `set`
+        # (or `sweep --set`) of stop_at_rest.* or recording.* is what its runs get
         if c.duration is not None:
             raw["duration"] = float(c.duration)
         raw.setdefault("stop_at_rest", {})["enabled"] = bool(c.stop_at_rest)
         raw.setdefault("recording", {})["enabled"] = False
+        try:
+            apply_parameters(raw, point, family.obstacle)
+        except ValueError as e:
+            raise CampaignError(f"{where}: {e}") from None
         name = f"{family.name}_{i:03d}"
         text = yaml_dump({name: raw})
         try:

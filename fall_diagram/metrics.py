@@ -324,40 +324,29 @@ def _reversals(values: np.ndarray, tolerance: float) -> int:
     return int(np.count_nonzero(np.diff(np.sign(steps)) != 0)) if len(steps) > 1 else 0
 
 
-def gain_metrics(fall, logs: dict, m: dict) -> dict:
-    """What the adaptive gains do on the selected joints, at the QP's ticks after each
-    joint's impact and before rest (and before a stance took over): direction reversals of
-    K and of B per joint per second (median over the joints), the fraction of joint-ticks
-    with K or B at a bound, and the fraction of loaded joint-ticks (the joint's impact
-    body touching) with K = B = 0 (a servo-off joint). A gain change below
-    GAIN_CHANGE_TOLERANCE of its bound does not count as a reversal."""
-    out = {"gain_K_reversals_per_s_median": None, "gain_B_reversals_per_s_median": None,
-           "gain_at_bound_fraction": None, "gain_zero_fraction": None,
-           "max_selected_torque_ratio": None}
-    gains = fall.gains
-    robot = fall.robot
+def selected_gain_windows(fall, logs: dict, m: dict):
+    """The selected joints' QP ticks after each joint's impact and before rest (and before
+    a stance took over, and before the joint's recovery): yields (j, rows, bodies, end_j)
+    per motor j with at least two such ticks, `rows` the log samples of its ticks,
+    `bodies` the indices of the impact bodies whose chain it is on, `end_j` the window's
+    end (s). Motors kept stiff (`controller.adaptive.stiff_motors`) are not in the QP's S
+    and are skipped."""
     t = logs["t"]
     ticks = QP_STATUS.get(logs["qp_status"], "ticks")
     rows = np.flatnonzero(np.diff(np.concatenate([[0.0], ticks])) > 0)
     impact_times = logs["impact_times"][-1]
     t_imp = logs.get("t_impact_times", t)
     if not len(rows) or not np.any(impact_times >= 0):
-        return out
+        return
+    robot = fall.robot
     end = t[-1]
     if m.get("at_rest_at_end") and m.get("time_to_rest_s") is not None:
         end = (m.get("impact_time_s") or 0.0) + m["time_to_rest_s"]
     if m.get("stance_started_s") is not None:
         end = min(end, m["stance_started_s"])
-    kp, kd = logs["kp"], logs["kd"]
-    forces = logs["contact_forces"]
-    threshold = fall.scenario.controller.impact_force_threshold
-    k_rev, b_rev, at_bound, zero, loaded_ticks, ticks_total = [], [], 0, 0, 0, 0
-    worst = 0.0
-    tau = np.abs(logs["tau_unclipped"]) / robot.effort_limit
     recovery = logs.get("recovery_times")
     recovered = (recovery[-1] if recovery is not None and len(recovery)
                  else np.full(robot.nu, -1.0))
-    # motors kept stiff although their chain is selected are not in the QP's S
     kept_stiff = set(fall.scenario.controller.adaptive.stiff_motors)
     for j in range(robot.nu):
         bodies = [k for k, b in enumerate(robot.impact_bodies)
@@ -371,8 +360,30 @@ def gain_metrics(fall, logs: dict, m: dict) -> dict:
         # earlier impact times (simultaneous discrete updates), with the stiff gains
         start = min(t_imp[int(np.argmax(logs["impact_times"][:, k] >= 0))] for k in bodies)
         mine = rows[(t[rows] > start + 1e-9) & (t[rows] < end_j)]
-        if len(mine) < 2:
-            continue
+        if len(mine) >= 2:
+            yield j, mine, bodies, end_j
+
+
+def gain_metrics(fall, logs: dict, m: dict) -> dict:
+    """What the adaptive gains do on the selected joints, at the QP's ticks after each
+    joint's impact and before rest (and before a stance took over): direction reversals of
+    K and of B per joint per second (median over the joints), the fraction of joint-ticks
+    with K or B at a bound, and the fraction of loaded joint-ticks (the joint's impact
+    body touching) with K = B = 0 (a servo-off joint). A gain change below
+    GAIN_CHANGE_TOLERANCE of its bound does not count as a reversal."""
+    out = {"gain_K_reversals_per_s_median": None, "gain_B_reversals_per_s_median": None,
+           "gain_at_bound_fraction": None, "gain_zero_fraction": None,
+           "max_selected_torque_ratio": None}
+    gains = fall.gains
+    robot = fall.robot
+    t = logs["t"]
+    kp, kd = logs["kp"], logs["kd"]
+    forces = logs["contact_forces"]
+    threshold = fall.scenario.controller.impact_force_threshold
+    k_rev, b_rev, at_bound, zero, loaded_ticks, ticks_total = [], [], 0, 0, 0, 0
+    worst = 0.0
+    tau = np.abs(logs["tau_unclipped"]) / robot.effort_limit
+    for j, mine, bodies, end_j in selected_gain_windows(fall, logs, m):
         K, B = kp[mine, j], kd[mine, j]
         duration = t[mine[-1]] - t[mine[0]]
         if duration > 0:

@@ -599,6 +599,11 @@ class AdaptiveConfig:
     # gains (beyond the paper, which does not say; the held gains of a hand that left the
     # floor exceeded the torque limits in the push falls). false: hold them.
     airborne_qp: bool = True
+    # An impact body stays in the gain QP's contacts for this long (s) after its last tick
+    # above the impact force threshold: a pad that bounces off for a tick or two is still
+    # the support it was, instead of a contact set that changes 20-24 times per second in
+    # the push falls (beyond the paper); 0 = the paper's contacts, those touching now.
+    contact_hold: float = 0.0
     # The gain QP's contact normals: "up", world up for every contact (the default), or
     # "surface", the normal of the environment face each touching body is on (the floor,
     # a box's side or top; docs/method.md, "The adaptive-gains controller"). "up" is wrong

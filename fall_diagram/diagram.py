@@ -501,7 +501,7 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
                              head_dampers=(a.head_clearance_weight,
                                            a.head_clearance_interaction_distance,
                                            a.head_clearance_safety_distance),
-                             head_surfaces=faces)
+                             head_surfaces=faces, contact_hold=a.contact_hold)
     raise ScenarioError(f"unknown method '{method}'")
 
 

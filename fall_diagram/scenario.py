@@ -280,6 +280,8 @@ def validate_scenario(s: Scenario, where: str) -> None:
            "must be > 0")
     _check(c.adaptive.stance.absorb_time >= 0, where, "controller.adaptive.stance.absorb_time",
            "must be >= 0")
+    _check(c.adaptive.contact_hold >= 0, where, "controller.adaptive.contact_hold",
+           "must be >= 0 (s)")
     r = c.adaptive.recovery
     _check(r.after >= 0, where, "controller.adaptive.recovery.after", "must be >= 0 (s)")
     _check(r.speed > 0, where, "controller.adaptive.recovery.speed", "must be > 0 (rad/s)")

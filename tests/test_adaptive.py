@@ -372,3 +372,47 @@ def test_a_foot_that_lifts_in_the_stance_comes_back_down_where_it_stood():
     end = sole_xy(len(t) - 1)
     for a, b in zip(start, end):
         assert np.linalg.norm(b - a) < 0.03
+
+
+def test_contact_hold_keeps_a_bounced_off_body_in_the_gain_qp_contacts():
+    """`controller.adaptive.contact_hold`: an impact body stays in the gain QP's contacts for
+    that long after its last tick above the impact force threshold. In the forward push the
+    pads cross the 5 N threshold on and off after the landing: at the default (0) every
+    tick's contact points are those of the bodies above the threshold; with a 50 ms hold
+    some ticks have more, and never those of a body untouched for longer than the hold."""
+    from conftest import SCENARIOS
+    from fall_diagram.layouts import QP_STATUS
+    from fall_diagram.scenario import load_scenario
+    from fall_diagram.simulate import run
+
+    def ticks(hold):
+        s = load_scenario(SCENARIOS / "push_forward.yaml")
+        s.duration = 1.6  # the hands land at 0.87 s, a knee at 1.36 s
+        s.controller.adaptive.contact_hold = hold
+        result = run(s, "adaptive", record=False)
+        logs, gains = result.logs, result.fall.gains
+        t = logs["t"]
+        n = QP_STATUS.get(logs["qp_status"], "ticks")
+        rows = np.flatnonzero(np.diff(np.concatenate([[0.0], n])) > 0)
+        # a tick's status shows at the sample after the step whose inputs it read
+        seen = rows - 1
+        points = np.array([len(p) for p in gains.contact_points])
+        threshold = s.controller.impact_force_threshold
+        nb = len(points)
+        touched = logs["impact_times"][seen][:, :nb] >= 0
+        above = (logs["contact_forces"][seen][:, :nb] > threshold) & touched
+        # each body's last tick above the threshold, at each tick
+        last = np.full(nb, -np.inf)
+        within = np.zeros_like(above)
+        for i, r in enumerate(seen):
+            last = np.where(above[i], t[r], last)
+            within[i] = touched[i] & (t[r] - last <= hold + 1e-9)
+        used = QP_STATUS.get(logs["qp_status"], "num_contacts")[rows]
+        active = QP_STATUS.get(logs["qp_status"], "active")[rows] > 0
+        return used[active], (above @ points)[active], (within @ points)[active]
+
+    used, now, held = ticks(0.0)
+    assert len(used) > 50 and np.array_equal(used, now)
+    used, now, held = ticks(0.05)
+    assert np.array_equal(used, held)  # the held bodies' points, no others
+    assert np.count_nonzero(used > now) >= 3  # the hold acted

@@ -106,7 +106,7 @@ class AdaptiveGains(GainController):
                  limit_damper=(0.0, 0.2, 0.05, "all"), contact_surfaces=(),
                  pd_model_joints: str = "none", recovery=None,
                  select_unchained_at_landing: bool = False, head_dampers=(0.0, 0.4, 0.05),
-                 head_surfaces=()):
+                 head_surfaces=(), contact_hold: float = 0.0):
         super().__init__(robot, kp_stiff, kd_stiff, period, impact_tick_step, impact_window)
         self._guard = None if torque_guard is None or not impact_tick_step else float(
             torque_guard)
@@ -115,6 +115,7 @@ class AdaptiveGains(GainController):
         self._stiff_motors = frozenset(robot.motor(m) for m in stiff_motors)
         self._qp_config = qp_config
         self._threshold = float(contact_threshold)
+        self._contact_hold = float(contact_hold)
         self.k_max = np.asarray(k_max, dtype=float).copy()
         self.b_max = np.asarray(b_max, dtype=float).copy()
         self._com_task = bool(com_task)
@@ -170,6 +171,9 @@ class AdaptiveGains(GainController):
         # and the selected motors of the last tick (1.0 where selected)
         self._v_step_index = self.DeclareDiscreteState(np.concatenate([[-1.0], np.zeros(nu)]))
         self._selected_index = self.DeclareDiscreteState(np.zeros(nu))
+        # each impact body's last tick above the contact threshold (s; -1: none yet), for
+        # the contact hold
+        self._last_touch_index = self.DeclareDiscreteState(-np.ones(len(robot.impact_bodies)))
         self.DeclareStateOutputPort("qp_status", self._status_index)
         # the recovery after the absorption: each motor's start time (-1: none), posture at
         # the start, gains at the start, and the reference of this tick (NaN: none)
@@ -373,6 +377,10 @@ class AdaptiveGains(GainController):
             if kin.finite:
                 discrete_state.get_mutable_vector(self._v_step_index).SetFromVector(
                     np.concatenate([[context.get_time()], self._motor_state(kin)[1]]))
+        forces = self._forces_port.Eval(context)
+        last_touch = discrete_state.get_mutable_vector(self._last_touch_index)
+        above = forces[: len(last_touch.get_value())] > self._threshold
+        last_touch.SetFromVector(np.where(above, context.get_time(), last_touch.get_value()))
         touched = np.flatnonzero(impact_times >= 0)
         if len(touched) == 0:
             return kp, kd
@@ -381,7 +389,6 @@ class AdaptiveGains(GainController):
         last_kp = context.get_discrete_state(self._last_kp_index).get_value().copy()
         last_kd = context.get_discrete_state(self._last_kd_index).get_value().copy()
         kinematics = self.kinematics(context)
-        forces = self._forces_port.Eval(context)
         q_ref, v_ref = CommandSelector.select(
             self._q_nominal_port.Eval(context), self._v_nominal_port.Eval(context),
             self._frozen_port.Eval(context))
@@ -396,7 +403,13 @@ class AdaptiveGains(GainController):
         stance = self._stance_port.Eval(context) > 0.5
         if np.all(stance[sel]):
             return kp, kd  # the stance controller drives them (CommandSelector)
-        in_contact = [k for k in touched if forces[k] > self._threshold]
+        # a body in contact at this tick, or within contact_hold of its last tick above the
+        # threshold (a pad that bounces off for a tick or two stays in the QP's contacts)
+        t_now = context.get_time()
+        held = last_touch.get_value()
+        in_contact = [k for k in touched if forces[k] > self._threshold
+                      or (self._contact_hold > 0 and held[k] >= 0
+                          and t_now - held[k] <= self._contact_hold + 1e-9)]
         modelled = self._pd_mask & ~stance
         modelled[sel] = False
         pd_model = None

@@ -11,7 +11,8 @@ the gains), and the contact changes (the set of the robot's bodies touching anyt
 impact bodies, guard bodies and the rest, with the impact force threshold); and the
 fraction of the gain reversals that come within `--near` s after a contact change; and,
 from the same fall's stiff run over the same joints and times, its commanded torque's
-reversals and its contact changes. Then the gains' reversals counted with hysteresis: a
+reversals and its contact changes; the joint's velocity reversals in both runs (its own
+motion). Then the gains' reversals counted with hysteresis: a
 turn after a swing of at least 1, 5, 10 or 25 % of the gain's bound (the metric ignores
 single steps below 1 %, which is not the same thing: many small steps in a row count).
 Medians over the joints of a run, then over the runs of a family (the metrics' way).
@@ -48,6 +49,7 @@ def reversal_indices(values: np.ndarray, tolerance: float) -> np.ndarray:
     return big[turns + 1]  # the step that goes the other way starts at this sample
 
 
+VELOCITY_STEP = 0.05  # rad/s per plant step: smaller velocity steps are not a turn
 SWINGS = (0.01, 0.05, 0.10, 0.25)  # least swing between two turns, fraction of the bound
 
 
@@ -84,7 +86,7 @@ def run_stats(run: Path, near: float) -> dict | None:
     stiff = None
     if (stiff_run / "log.npz").exists():
         with np.load(stiff_run / "log.npz") as z:
-            stiff = {k: z[k] for k in ("t", "tau_unclipped", "contact_forces")}
+            stiff = {k: z[k] for k in ("t", "tau_unclipped", "contact_forces", "state")}
         stiff["touching"] = (stiff["contact_forces"]
                              > fall.scenario.controller.impact_force_threshold)
     per_joint = []
@@ -95,13 +97,18 @@ def run_stats(run: Path, near: float) -> dict | None:
         k_turns = reversal_indices(kp[rows, j], GAIN_CHANGE_TOLERANCE * gains.k_max[j])
         b_turns = reversal_indices(kd[rows, j], GAIN_CHANGE_TOLERANCE * gains.b_max[j])
         tau_turns = reversal_indices(tau[rows, j], GAIN_CHANGE_TOLERANCE * limit[j])
+        # the joint's own motion: turns of its velocity at the plant steps (steps above
+        # VELOCITY_STEP, i.e. accelerations above VELOCITY_STEP / plant step)
+        v_col = fall.robot.plant.num_positions() + int(fall.robot.v_index[j])
+        in_window = (t >= t[rows[0]]) & (t <= t[rows[-1]])
+        v_turns = len(reversal_indices(logs["state"][in_window, v_col], VELOCITY_STEP))
         # contact changes at the plant steps of the window
         steps = np.flatnonzero((t >= t[rows[0]]) & (t <= t[rows[-1]]))
         changed = steps[1:][np.any(touching[steps[1:]] != touching[steps[:-1]], axis=1)]
         change_t = t[changed]
         turns_t = t[rows[np.concatenate([k_turns, b_turns])]]
         after = [np.any((tt - change_t >= -1e-9) & (tt - change_t <= near)) for tt in turns_t]
-        s_tau, s_contacts = np.nan, np.nan
+        s_tau, s_contacts, s_v = np.nan, np.nan, np.nan
         if stiff is not None:
             ts = stiff["t"]
             # the stiff run's samples at the adaptive run's tick times, and its plant steps
@@ -111,12 +118,13 @@ def run_stats(run: Path, near: float) -> dict | None:
             win = np.flatnonzero((ts >= t[rows[0]]) & (ts <= t[rows[-1]]))
             tw = stiff["touching"][win]
             s_contacts = np.count_nonzero(np.any(tw[1:] != tw[:-1], axis=1)) / duration
+            s_v = len(reversal_indices(stiff["state"][win, v_col], VELOCITY_STEP)) / duration
         swings = [swing_reversals(kp[rows, j], h * gains.k_max[j]) / duration for h in SWINGS]
         swings += [swing_reversals(kd[rows, j], h * gains.b_max[j]) / duration for h in SWINGS]
         per_joint.append((len(k_turns) / duration, len(b_turns) / duration,
                           len(tau_turns) / duration, len(changed) / duration,
                           float(np.mean(after)) if after else np.nan, duration,
-                          s_tau, s_contacts, *swings))
+                          s_tau, s_contacts, *swings, v_turns / duration, s_v))
     if not per_joint:
         return None
     a = np.array(per_joint)
@@ -125,7 +133,8 @@ def run_stats(run: Path, near: float) -> dict | None:
             "window": np.median(a[:, 5]), "stiff_tau": np.nanmedian(a[:, 6]),
             "stiff_contacts": np.nanmedian(a[:, 7]),
             **{f"K{h}": np.median(a[:, 8 + i]) for i, h in enumerate(SWINGS)},
-            **{f"B{h}": np.median(a[:, 8 + len(SWINGS) + i]) for i, h in enumerate(SWINGS)}}
+            **{f"B{h}": np.median(a[:, 8 + len(SWINGS) + i]) for i, h in enumerate(SWINGS)},
+            "v": np.median(a[:, -2]), "stiff_v": np.nanmedian(a[:, -1])}
 
 
 def main() -> None:
@@ -140,7 +149,7 @@ def main() -> None:
           f"{args.near * 1000:.0f} ms after a contact change | window (s) "
           "| stiff, same fall, joints and times: torque reversals / s | contact changes / s |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    swing_rows = []
+    swing_rows, motion_rows = [], []
     for family in args.families.split(","):
         stats = [s for r in sorted((args.campaign_dir / "runs").glob(f"{family}-*-adaptive"))
                  if (r / "log.npz").exists() and (s := run_stats(r, args.near)) is not None]
@@ -150,8 +159,12 @@ def main() -> None:
         print(f"| {family} | {len(stats)} | {med['K']:.1f} | {med['B']:.1f} | {med['tau']:.1f} "
               f"| {med['contacts']:.1f} | {med['near'] * 100:.0f} % | {med['window']:.2f} "
               f"| {med['stiff_tau']:.1f} | {med['stiff_contacts']:.1f} |")
+        motion_rows.append(f"- {family}: {med['v']:.1f} / {med['stiff_v']:.1f}")
         swing_rows.append(f"| {family} | " + " | ".join(
             f"{med[f'K{h}']:.1f} / {med[f'B{h}']:.1f}" for h in SWINGS) + " |")
+    print("\nThe joints' own motion, velocity reversals per second (steps above "
+          f"{VELOCITY_STEP} rad/s per plant step), adaptive / stiff over the same times:\n")
+    print("\n".join(motion_rows))
     print("\nK / B reversals per second counted with hysteresis (a turn after a swing of at "
           "least the given fraction of the gain's bound):\n")
     print("| family | " + " | ".join(f"swing >= {h * 100:.0f} %" for h in SWINGS) + " |")

@@ -12,7 +12,8 @@ impact bodies, guard bodies and the rest, with the impact force threshold); and 
 fraction of the gain reversals that come within `--near` s after a contact change; and,
 from the same fall's stiff run over the same joints and times, its commanded torque's
 reversals and its contact changes; the joint's velocity reversals in both runs (its own
-motion). Then the gains' reversals counted with hysteresis: a
+motion), and the share of the gain reversals at a tick where the set of gains at a bound
+changes (or at the next), against that share by chance. Then the gains' reversals counted with hysteresis: a
 turn after a swing of at least 1, 5, 10 or 25 % of the gain's bound (the metric ignores
 single steps below 1 %, which is not the same thing: many small steps in a row count).
 Medians over the joints of a run, then over the runs of a family (the metrics' way).
@@ -119,12 +120,23 @@ def run_stats(run: Path, near: float) -> dict | None:
             tw = stiff["touching"][win]
             s_contacts = np.count_nonzero(np.any(tw[1:] != tw[:-1], axis=1)) / duration
             s_v = len(reversal_indices(stiff["state"][win, v_col], VELOCITY_STEP)) / duration
+        # the gains at a bound (K at 0 or K_max, B at 0 or B_max) at each tick, and the
+        # turns at a tick where that set changes, or at the next
+        tk, tb = 1e-6 * gains.k_max[j], 1e-6 * gains.b_max[j]
+        K, B = kp[rows, j], kd[rows, j]
+        bounds = np.stack([K < tk, K > gains.k_max[j] - tk, B < tb, B > gains.b_max[j] - tb], 1)
+        switch = np.concatenate([[False], np.any(bounds[1:] != bounds[:-1], axis=1), [False]])
+        gain_turns = np.concatenate([k_turns, b_turns])
+        at_switch = (float(np.mean(switch[gain_turns] | switch[gain_turns + 1]))
+                     if len(gain_turns) else np.nan)
+        p_switch = float(np.mean(switch[1:-1]))
         swings = [swing_reversals(kp[rows, j], h * gains.k_max[j]) / duration for h in SWINGS]
         swings += [swing_reversals(kd[rows, j], h * gains.b_max[j]) / duration for h in SWINGS]
         per_joint.append((len(k_turns) / duration, len(b_turns) / duration,
                           len(tau_turns) / duration, len(changed) / duration,
                           float(np.mean(after)) if after else np.nan, duration,
-                          s_tau, s_contacts, *swings, v_turns / duration, s_v))
+                          s_tau, s_contacts, *swings, v_turns / duration, s_v,
+                          at_switch, 1.0 - (1.0 - p_switch) ** 2))
     if not per_joint:
         return None
     a = np.array(per_joint)
@@ -134,7 +146,8 @@ def run_stats(run: Path, near: float) -> dict | None:
             "stiff_contacts": np.nanmedian(a[:, 7]),
             **{f"K{h}": np.median(a[:, 8 + i]) for i, h in enumerate(SWINGS)},
             **{f"B{h}": np.median(a[:, 8 + len(SWINGS) + i]) for i, h in enumerate(SWINGS)},
-            "v": np.median(a[:, -2]), "stiff_v": np.nanmedian(a[:, -1])}
+            "v": np.median(a[:, -4]), "stiff_v": np.nanmedian(a[:, -3]),
+            "at_switch": np.nanmedian(a[:, -2]), "switch_chance": np.nanmedian(a[:, -1])}
 
 
 def main() -> None:
@@ -159,7 +172,10 @@ def main() -> None:
         print(f"| {family} | {len(stats)} | {med['K']:.1f} | {med['B']:.1f} | {med['tau']:.1f} "
               f"| {med['contacts']:.1f} | {med['near'] * 100:.0f} % | {med['window']:.2f} "
               f"| {med['stiff_tau']:.1f} | {med['stiff_contacts']:.1f} |")
-        motion_rows.append(f"- {family}: {med['v']:.1f} / {med['stiff_v']:.1f}")
+        motion_rows.append(f"- {family}: {med['v']:.1f} / {med['stiff_v']:.1f}; gain turns at "
+                           f"a change of the gains at a bound (that tick or the next) "
+                           f"{med['at_switch'] * 100:.0f} % (by chance "
+                           f"{med['switch_chance'] * 100:.0f} %)")
         swing_rows.append(f"| {family} | " + " | ".join(
             f"{med[f'K{h}']:.1f} / {med[f'B{h}']:.1f}" for h in SWINGS) + " |")
     print("\nThe joints' own motion, velocity reversals per second (steps above "

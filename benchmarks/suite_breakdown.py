@@ -63,13 +63,18 @@ def pushes(folder: Path) -> None:
     ps = np.array([m["peak_imu_accel_z_filtered_mps2"] for m in s])
     print(f"pushes: {len(a)}; 10 ms IMU peak median adaptive {np.median(pa):.0f}, stiff "
           f"{np.median(ps):.0f}")
-    print(f"  first impact a sole in {sole.sum()}: adaptive {np.median(pa[sole]):.0f}, stiff "
-          f"{np.median(ps[sole]):.0f}; elsewhere adaptive {np.median(pa[~sole]):.0f}, "
-          f"stiff {np.median(ps[~sole]):.0f}")
-    lead = [min(t for b, t in m["impact_times_s"].items() if "hand" in b or "knee" in b)
-            - m["impact_time_s"] for m, first in zip(a, sole)
-            if first and any("hand" in b or "knee" in b for b in m["impact_times_s"])]
-    print(f"  sole re-touch to the first hand or knee contact, median {np.median(lead):.2f} s")
+    if not sole.any():  # the sole re-touch rule (docs/method.md) leaves none since d7666eb
+        print("  first impact a sole in none")
+    else:
+        print(f"  first impact a sole in {sole.sum()}: adaptive {np.median(pa[sole]):.0f}, "
+              f"stiff {np.median(ps[sole]):.0f}; elsewhere adaptive "
+              f"{np.median(pa[~sole]):.0f}, stiff {np.median(ps[~sole]):.0f}")
+        lead = [min(t for b, t in m["impact_times_s"].items() if "hand" in b or "knee" in b)
+                - m["impact_time_s"] for m, first in zip(a, sole)
+                if first and any("hand" in b or "knee" in b for b in m["impact_times_s"])]
+        if lead:
+            print(f"  sole re-touch to the first hand or knee contact, median "
+                  f"{np.median(lead):.2f} s")
 
     def pelvis(ms):
         return sum("pelvis" in (m.get("guard_contact_times_s") or {}) for m in ms)

@@ -77,6 +77,12 @@ def load_scenario(
         filename=str(filename), private=True
     )
     raw = raw_root.get(scenario_name) or {}
+    for key in LOADER_FIELDS:
+        if isinstance(raw, dict) and key in raw:
+            raise ScenarioError(
+                f"{where}: scenario '{scenario_name}': field '{key}' is set by the loader, not "
+                "the file (name: the scenario's key in the file; base_dir: the file's folder, "
+                "which relative paths are read from)")
     problem = _control_period_hint(raw) or check_against_schema(raw, Scenario, "")
     if problem:
         raise ScenarioError(f"{where}: scenario '{scenario_name}': {problem}")
@@ -94,6 +100,11 @@ def load_scenario(
     scenario.base_dir = str(Path(filename).resolve().parent) if filename else str(Path.cwd())
     validate_scenario(scenario, where)
     return scenario
+
+
+# Scenario fields the loader fills (the scenario's name, the folder of its file): a file
+# that sets them is refused, and they are not listed among the fields a file may set.
+LOADER_FIELDS = ("name", "base_dir")
 
 
 def _control_period_hint(raw: dict) -> str | None:
@@ -152,7 +163,8 @@ def check_against_schema(value: Any, schema, path: str) -> str | None:
         for key, item in value.items():
             sub = f"{path}.{key}" if path else str(key)
             if key not in fields:
-                return f"unknown field '{sub}' (known: {', '.join(sorted(fields))})"
+                known = sorted(f for f in fields if path or f not in LOADER_FIELDS)
+                return f"unknown field '{sub}' (known: {', '.join(known)})"
             problem = check_against_schema(item, fields[key], sub)
             if problem:
                 return problem

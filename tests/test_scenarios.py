@@ -73,6 +73,10 @@ def write(tmp_path: Path, text: str) -> Path:
          "unknown field 'environment.boxes[0].sise'"),
         ("s:\n  pushes: [{body: torso, force: [1.0, 2.0]}]\n", "pushes[0].force"),
         ("s:\n  environment: {floor_stiffness: 1e6}\n", "write e.g. 1.0e+6"),
+        # the loader's fields: refused, not silently replaced
+        ("s:\n  base_dir: /elsewhere\n", "field 'base_dir' is set by the loader"),
+        ("s:\n  name: other\n", "field 'name' is set by the loader"),
+        ("s:\n  controler: {}\n", "(known: actuators, controller, duration, environment,"),
     ],
 )
 def test_bad_input_names_file_and_field(tmp_path, text, expected):

@@ -51,6 +51,13 @@ class QpSolverConfig:
 class GainQpConfig(QpSolverConfig):
     """Every weight, bound and solver option of the gain QP (SI units)."""
 
+    # A tick that the solver fails (after the fallbacks of the rows beyond the paper) is
+    # solved once more with this solver, with its tuned defaults: e.g. "clarabel" (an
+    # interior-point method) where DAQP's active set cycles to its iteration limit on a
+    # badly conditioned tick (a heavy gain_rate_weight); null: off, the tick fails and the
+    # last gains are held (beyond the paper; docs/reproduction.md, "The gain-rate weight").
+    fallback_solver: Optional[str] = None
+
     # Number of generators of the linearized friction cone per contact point (Ng).
     num_generators: int = 4
     # Coulomb friction coefficient mu of the linearized cone.

@@ -109,6 +109,7 @@ class GainQpSolution:
     floor_dropped: bool = False  # the engagement floor was dropped to solve this tick
     hold_rows_dropped: bool = False  # the hold rows were dropped too
     pd_model_dropped: bool = False  # the non-selected joints' PD band was dropped
+    solver_fallback: bool = False  # the tick was solved again with config.fallback_solver
 
 
 class _Program(QpProgram):
@@ -290,6 +291,14 @@ class GainQp:
                            kv=cfg.com_kv)
         self._solver_name, self._solver, self._options, self.solver_available = make_solver(
             cfg.solver, cfg.use_tuned_solver_defaults, cfg.solver_options, "GainQp")
+        self._fallback = None
+        if cfg.fallback_solver is not None:
+            name, solver, options, available = make_solver(
+                cfg.fallback_solver, True, {}, "GainQp fallback_solver")
+            if not available:
+                raise ValueError(f"GainQp: fallback_solver {cfg.fallback_solver!r} is not "
+                                 f"available in this drake ({', '.join(available_solvers())})")
+            self._fallback = (name, solver, options)
         self._cache = ProgramCache(cfg.max_cached_programs)
         self.num_ticks = 0
         self.K_prev: Optional[np.ndarray] = None  # last successful gains (SI)
@@ -481,6 +490,11 @@ class GainQp:
             status, xs = solve_program(self._solver, self._options, prog,
                                        cfg.warm_start, cfg.violation_tolerance, common)
             common[flag] = True
+        if xs is None and self._fallback is not None:
+            # the paper's QP (as the chain above left it), once more with the other solver
+            status, xs = solve_program(self._fallback[1], self._fallback[2], prog, False,
+                                       cfg.violation_tolerance, common)
+            common["solver_fallback"] = True
         self.last_program = prog
         if xs is None:
             common.pop("optimal_cost", None)

@@ -782,3 +782,23 @@ def test_pd_model_keeps_a_non_selected_torque_at_its_pd(formulation):
     qp, tight = solve((kp, kd), qdd_bound=100.0)
     assert tight.success and tight.pd_model_dropped
     check_solution(mc, qp, tight)
+
+
+def test_fallback_solver_solves_a_tick_the_first_solver_fails():
+    """`fallback_solver`: a tick the configured solver fails (here OSQP stopped after one
+    iteration) is solved once more with the fallback; the answer satisfies the QP's
+    equations and says it came from the fallback. Without it the same tick fails. An
+    unavailable or unknown fallback is refused when the QP is built."""
+    _require("osqp")
+    case = biped_case()
+    failing = dict(solver="osqp", formulation="reduced", solver_options={"max_iter": 1},
+                   use_tuned_solver_defaults=False)
+    qp = make_gain_qp(case.plant, HardCfg(**failing), case.selected)
+    sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+    assert not sol.success and not sol.solver_fallback
+    qp = make_gain_qp(case.plant, HardCfg(**failing, fallback_solver="clarabel"), case.selected)
+    sol = qp.solve(case.ctx, case.points, case.q_ref, case.v_ref, case.q_posture)
+    assert sol.success and sol.solver_fallback
+    check_solution(case, qp, sol)
+    with pytest.raises(ValueError, match="fallback_solver"):
+        make_gain_qp(case.plant, HardCfg(fallback_solver="no_such_solver"), case.selected)

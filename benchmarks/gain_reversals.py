@@ -34,21 +34,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from fall_diagram.diagram import MakeFallDiagram  # noqa: E402
 from fall_diagram.metrics import (  # noqa: E402
     GAIN_CHANGE_TOLERANCE,
+    reversal_indices,
     selected_gain_windows,
 )
 from fall_diagram.scenario import load_scenario  # noqa: E402
-
-
-def reversal_indices(values: np.ndarray, tolerance: float) -> np.ndarray:
-    """Indices (into `values`) where the sequence turns, ignoring steps below `tolerance`
-    (the counting of `fall_diagram.metrics._reversals`)."""
-    steps = np.diff(values)
-    big = np.flatnonzero(np.abs(steps) > tolerance)
-    if len(big) < 2:
-        return np.zeros(0, dtype=int)
-    turns = np.flatnonzero(np.diff(np.sign(steps[big])) != 0)
-    return big[turns + 1]  # the step that goes the other way starts at this sample
-
 
 VELOCITY_STEP = 0.05  # rad/s per plant step: smaller velocity steps are not a turn
 SWINGS = (0.01, 0.05, 0.10, 0.25)  # least swing between two turns, fraction of the bound

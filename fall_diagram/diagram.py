@@ -106,7 +106,6 @@ class FallDiagram:
             self.plant.SetPositionsAndVelocities(plant_context, d.instance, x)
 
 
-
 # What the recording's camera must see: the robot at its waist and head heights (m above the
 # release point), there and on a circle of CAMERA_SIGHT_RADIUS (m) around it, where the
 # hands land in the first moments of a fall.
@@ -151,6 +150,7 @@ def camera_position(base: np.ndarray, offset, boxes, clear_of_boxes: bool = True
         if not any(segment_hits_box(camera, t, box) for t in targets for box in boxes):
             return camera
     return base + offset
+
 
 def _add_robot(plant: MultibodyPlant, scenario: Scenario):
     model = scenario.model

@@ -293,12 +293,12 @@ class GainQp:
             cfg.solver, cfg.use_tuned_solver_defaults, cfg.solver_options, "GainQp")
         self._fallback = None
         if cfg.fallback_solver is not None:
-            name, solver, options, available = make_solver(
+            _, solver, options, available = make_solver(
                 cfg.fallback_solver, True, {}, "GainQp fallback_solver")
             if not available:
                 raise ValueError(f"GainQp: fallback_solver {cfg.fallback_solver!r} is not "
                                  f"available in this drake ({', '.join(available_solvers())})")
-            self._fallback = (name, solver, options)
+            self._fallback = (solver, options)
         self._cache = ProgramCache(cfg.max_cached_programs)
         self.num_ticks = 0
         self.K_prev: Optional[np.ndarray] = None  # last successful gains (SI)
@@ -492,7 +492,7 @@ class GainQp:
             common[flag] = True
         if xs is None and self._fallback is not None:
             # the paper's QP (as the chain above left it), once more with the other solver
-            status, xs = solve_program(self._fallback[1], self._fallback[2], prog, False,
+            status, xs = solve_program(*self._fallback, prog, False,
                                        cfg.violation_tolerance, common)
             common["solver_fallback"] = True
         self.last_program = prog

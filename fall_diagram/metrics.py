@@ -317,11 +317,19 @@ def stop_arrivals(q: np.ndarray, v: np.ndarray, lower: np.ndarray, upper: np.nda
 GAIN_CHANGE_TOLERANCE = 0.01
 
 
+def reversal_indices(values: np.ndarray, tolerance: float) -> np.ndarray:
+    """Indices (into `values`) where the sequence turns, ignoring steps not larger than
+    `tolerance`: at index i the step from sample i goes the other way."""
+    steps = np.diff(values)
+    big = np.flatnonzero(np.abs(steps) > tolerance)
+    if len(big) < 2:
+        return np.zeros(0, dtype=int)
+    return big[np.flatnonzero(np.diff(np.sign(steps[big])) != 0) + 1]
+
+
 def _reversals(values: np.ndarray, tolerance: float) -> int:
     """Direction changes of a sequence, ignoring changes smaller than `tolerance`."""
-    steps = np.diff(values)
-    steps = steps[np.abs(steps) > tolerance]
-    return int(np.count_nonzero(np.diff(np.sign(steps)) != 0)) if len(steps) > 1 else 0
+    return len(reversal_indices(values, tolerance))
 
 
 def selected_gain_windows(fall, logs: dict, m: dict):

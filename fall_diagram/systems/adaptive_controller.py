@@ -379,8 +379,10 @@ class AdaptiveGains(GainController):
                     np.concatenate([[context.get_time()], self._motor_state(kin)[1]]))
         forces = self._forces_port.Eval(context)
         last_touch = discrete_state.get_mutable_vector(self._last_touch_index)
-        above = forces[: len(last_touch.get_value())] > self._threshold
-        last_touch.SetFromVector(np.where(above, context.get_time(), last_touch.get_value()))
+        if self._contact_hold > 0:  # only the hold reads it
+            above = forces[: len(last_touch.get_value())] > self._threshold
+            last_touch.SetFromVector(np.where(above, context.get_time(),
+                                              last_touch.get_value()))
         touched = np.flatnonzero(impact_times >= 0)
         if len(touched) == 0:
             return kp, kd

@@ -85,6 +85,11 @@ class GainQpConfig(QpSolverConfig):
     # unbounded); 0 = off. Where e and edot are small the torque says little about K and B:
     # the term then holds them (beyond the paper).
     gain_rate_weight: float = 0.0
+    # w_rB: the same term's weight on B, (B - B_prev) / B_n; None = gain_rate_weight. B's
+    # torque, B edot, changes sign with the joint's velocity, so at one weight B swings
+    # between 0 and its bound as the joint turns where K stays (beyond the paper;
+    # docs/reproduction.md, "The gain-rate weight over the families").
+    damping_rate_weight: Optional[float] = None
     # w_c: weight of sum_i |K_i - K_prev,i| / K_n,i + |B_i - B_prev,i| / B_n,i, an L1 gain
     # change with the same previous gains and norms (a slack per gain, 4 rows per selected
     # joint); 0 = off. Unlike the quadratic term it leaves a gain exactly where it was
@@ -684,7 +689,10 @@ class AdaptiveConfig:
     # measured over the last hold (hold_torque_rows, hold_acceleration_gain 1),
     # K >= 0.2 K_max on every selected joint (engagement_floor), and the gain-rate term
     # (gain_rate_weight 1e4: the fall suite's drops lose their gain reversals, its pushes
-    # keep their 10 ms peaks; docs/reproduction.md, "Gain ablations"). The paper's QP:
+    # keep their 10 ms peaks; docs/reproduction.md, "Gain ablations"; 3e7 with the
+    # Clarabel fallback and the joint-limit damper at 3000 is measured over the suite and
+    # not the default: docs/reproduction.md, "The gain-rate weight over the families").
+    # The paper's QP:
     # scenarios/drop_1m_paper_qp.yaml turns them off.
     qp: GainQpConfig = dc.field(default_factory=lambda: GainQpConfig(
         hold_torque_rows=True, hold_acceleration_gain=1.0, engagement_floor=0.2,

@@ -633,16 +633,17 @@ class GainQp:
         successful tick's gains, each over its norm (its upper bound, or the scaling)."""
         cfg = self.config
         wr = cfg.gain_rate_weight
-        if not (wr > 0 and self.K_prev is not None):
+        wb = wr if cfg.damping_rate_weight is None else cfg.damping_rate_weight
+        if not ((wr > 0 or wb > 0) and self.K_prev is not None):
             return
         ck = cfg.k_scale / self.k_norm  # d(K/K_n)/dk
         cb = cfg.b_scale / self.b_norm
         kp, bp = self.K_prev / self.k_norm, self.B_prev / self.b_norm
         prog.Q[prog.k_cols, prog.k_cols] += 2.0 * wr * ck * ck
-        prog.Q[prog.b_cols, prog.b_cols] += 2.0 * wr * cb * cb
+        prog.Q[prog.b_cols, prog.b_cols] += 2.0 * wb * cb * cb
         prog.bq[prog.var("k")] -= 2.0 * wr * ck * kp
-        prog.bq[prog.var("b")] -= 2.0 * wr * cb * bp
-        prog.c0 += wr * float(kp @ kp + bp @ bp)
+        prog.bq[prog.var("b")] -= 2.0 * wb * cb * bp
+        prog.c0 += float(wr * (kp @ kp) + wb * (bp @ bp))
 
     def _gain_change_cost(self, prog) -> None:
         """w_c sum(|K - K_prev| / K_n + |B - B_prev| / B_n) through the slacks dk, db of

@@ -560,6 +560,28 @@ def test_gain_rate_term_pulls_towards_previous_gains():
     assert d_sticky < 0.5 * d_free
 
 
+def test_damping_rate_weight_holds_b_and_leaves_k_to_the_gain_rate_weight():
+    """`damping_rate_weight` weighs B's change alone: with it 100 x the K weight, B moves
+    less between two ticks than with one weight for both, and K moves more (the torque's
+    change has to go somewhere)."""
+    a = biped_case(seed=6)
+    b = biped_case(a.plant, seed=7)
+
+    def change(**kw):
+        qp = make_gain_qp(a.plant, HardCfg(gain_rate_weight=1e2, **kw), a.selected)
+        sa = qp.solve(a.ctx, a.points, a.q_ref, a.v_ref, a.q_posture)
+        sb = qp.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
+        assert sa.success and sb.success
+        check_solution(b, qp, sb)
+        return np.abs(sb.K_S - sa.K_S).sum(), np.abs(sb.B_S - sa.B_S).sum()
+
+    dk_one, db_one = change()
+    dk_b, db_b = change(damping_rate_weight=1e4)
+    assert db_one > 0
+    assert db_b < 0.5 * db_one
+    assert dk_b > dk_one
+
+
 def test_engagement_floor_is_a_least_stiffness_dropped_only_when_infeasible():
     """K >= 0.2 K_max on the selected joints (the floor's torque fits the limits here, so
     it is not lowered); the paper's QP leaves joints below it. With a qdd box too small

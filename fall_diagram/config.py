@@ -97,6 +97,12 @@ class GainQpConfig(QpSolverConfig):
     # ablation, off by default: DAQP needs about 4 x the iterations, docs/reproduction.md,
     # "Gain reversals in the pushes").
     gain_change_weight: float = 0.0
+    # w_f: weight of sum_i (max(0, K_prev,i - K_i) / K_n,i)^2 + (the same for B), the
+    # squares of the gains' falls alone, through the same slacks (a gain may stiffen at
+    # once and softens at a cost; beyond the paper; an ablation, off by default:
+    # docs/reproduction.md, "A weight on B, heavier weights, and the whole suite at 3e7").
+    # Not together with gain_change_weight.
+    gain_fall_weight: float = 0.0
     # Rows that keep the PD torque within the limits at the end of the hold too: with the
     # errors predicted one hold ahead, e + edot T and edot - qdd_prev T (qdd_prev: the
     # previous tick's accelerations), K e_T + B edot_T inside the torque box (beyond the

@@ -133,7 +133,7 @@ class _Program(QpProgram):
         reduced = o._reduced
         slack = ncv if cfg.contact_velocity_slack_weight is not None else 0
         od = nS if cfg.overdamping_ratio is not None else 0
-        nch = nS if cfg.gain_change_weight > 0 else 0
+        nch = nS if (cfg.gain_change_weight > 0 or cfg.gain_fall_weight > 0) else 0
         super().__init__(
             [("qdd", 0 if reduced else nv), ("lam", nl), ("k", nS), ("b", nS),
              ("t", nNS if reduced else 0), ("slack", slack), ("dk", nch), ("db", nch)],
@@ -211,6 +211,8 @@ class _Program(QpProgram):
         if nch:
             self.xl[self.var("dk")] = 0.0
             self.xl[self.var("db")] = 0.0
+            dg[self.var("dk")] += 2.0 * cfg.gain_fall_weight
+            dg[self.var("db")] += 2.0 * cfg.gain_fall_weight
         self.dg = dg
         self.M = np.zeros((nv, self.n)) if reduced else None
         self.m0 = np.zeros(nv) if reduced else None
@@ -291,6 +293,9 @@ class GainQp:
                            kv=cfg.com_kv)
         self._solver_name, self._solver, self._options, self.solver_available = make_solver(
             cfg.solver, cfg.use_tuned_solver_defaults, cfg.solver_options, "GainQp")
+        if cfg.gain_change_weight > 0 and cfg.gain_fall_weight > 0:
+            raise ValueError("GainQp: gain_change_weight and gain_fall_weight share their "
+                             "slacks: set one of them")
         self._fallback = None
         if cfg.fallback_solver is not None:
             _, solver, options, available = make_solver(
@@ -648,9 +653,10 @@ class GainQp:
     def _gain_change_cost(self, prog) -> None:
         """w_c sum(|K - K_prev| / K_n + |B - B_prev| / B_n) through the slacks dk, db of
         the rows dk -+ (K - K_prev) / K_n >= 0 (off, -inf, until there is a previous
-        tick)."""
-        wc = self.config.gain_change_weight
-        if not wc > 0:
+        tick). With gain_fall_weight instead, w_f (||dk||^2 + ||db||^2) on the rows
+        dk + (K - K_prev) / K_n >= 0 alone: the falls' squares; the rises' rows are off."""
+        wc, wf = self.config.gain_change_weight, self.config.gain_fall_weight
+        if not (wc > 0 or wf > 0):
             return
         rows = prog.ineq("change")
         prog.bq[prog.var("dk")] += wc
@@ -661,7 +667,8 @@ class GainQp:
         nS, r0 = self.nS, rows.start
         kp, bp = self.K_prev / self.k_norm, self.B_prev / self.b_norm
         for m, prev in enumerate((-kp, kp, -bp, bp)):
-            prog.lb[r0 + m * nS:r0 + (m + 1) * nS] = prev
+            rise = m % 2 == 0
+            prog.lb[r0 + m * nS:r0 + (m + 1) * nS] = -np.inf if (rise and wf > 0) else prev
 
     def _solution(self, prog, xs, status, optimal_cost, H, C, JtG, eS, edS, common, t0):
         cfg = self.config

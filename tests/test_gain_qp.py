@@ -824,3 +824,27 @@ def test_fallback_solver_solves_a_tick_the_first_solver_fails():
     check_solution(case, qp, sol)
     with pytest.raises(ValueError, match="fallback_solver"):
         make_gain_qp(case.plant, HardCfg(fallback_solver="no_such_solver"), case.selected)
+
+
+def test_gain_fall_weight_lets_gains_rise_and_holds_their_falls():
+    """`gain_fall_weight` costs the squares of the gains' falls alone: between two ticks,
+    against the same QP without it, the summed falls shrink by more than half, and every
+    tick still satisfies the QP's equations. Set with gain_change_weight: refused."""
+    a = biped_case(seed=6)
+    b = biped_case(a.plant, seed=7)
+
+    def step(**kw):
+        qp = make_gain_qp(a.plant, HardCfg(**kw), a.selected)
+        sa = qp.solve(a.ctx, a.points, a.q_ref, a.v_ref, a.q_posture)
+        sb = qp.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
+        assert sa.success and sb.success
+        check_solution(b, qp, sb)
+        return np.concatenate([sb.K_S - sa.K_S, sb.B_S - sa.B_S])
+
+    free, held = step(), step(gain_fall_weight=1e4)
+    falls = lambda d: np.maximum(-d, 0.0).sum()  # noqa: E731
+    assert falls(free) > 0
+    assert falls(held) < 0.5 * falls(free)
+    with pytest.raises(ValueError, match="gain_fall_weight"):
+        make_gain_qp(a.plant, HardCfg(gain_fall_weight=1.0, gain_change_weight=1.0),
+                     a.selected)

@@ -7,7 +7,7 @@ Columns: K / B reversals per second (median of the runs' per-joint medians), sto
 arrivals per fall (mean, any joint), runs with a leg or torso stop arrival, head contact,
 the 10 ms IMU peak along z and as a magnitude (median), the z peak after the first 10 ms
 (median), the largest selected torque over its limit, runs with gain QP failures, and for
-drops landed standing / toppled. Reads only results.parquet. Not a test.
+drops landed standing / toppled. The suite's families first, then any other the folder has. Reads only results.parquet. Not a test.
 """
 
 from __future__ import annotations
@@ -17,14 +17,15 @@ from pathlib import Path
 
 import pandas as pd
 
-FAMILIES = ("drops", "pushes", "walls", "tables")
+FAMILIES = ("drops", "pushes", "walls", "tables")  # the suite's, first; then the others
 
 
 def rows(folder: Path, methods: list[str] | None) -> list[str]:
     r = pd.read_parquet(folder / "results.parquet")
     r = r[r["status"] == "ok"]
     out = []
-    for fam in FAMILIES:
+    found = list(r["family"].unique())
+    for fam in [f for f in FAMILIES if f in found] + [f for f in found if f not in FAMILIES]:
         for method in (methods or sorted(r["method"].unique())):
             g = r[(r["family"] == fam) & (r["method"] == method)]
             if not len(g):

@@ -634,8 +634,9 @@ class GainQp:
         return e_max, ed_max
 
     def _gain_rate_cost(self, prog) -> None:
-        """w_r (||(K - K_prev) / K_n||^2 + ||(B - B_prev) / B_n||^2), the previous
-        successful tick's gains, each over its norm (its upper bound, or the scaling)."""
+        """w_r ||(K - K_prev) / K_n||^2 + w_rB ||(B - B_prev) / B_n||^2 (w_rB:
+        damping_rate_weight, or w_r), the previous successful tick's gains, each over its
+        norm (its upper bound, or the scaling)."""
         cfg = self.config
         wr = cfg.gain_rate_weight
         wb = wr if cfg.damping_rate_weight is None else cfg.damping_rate_weight

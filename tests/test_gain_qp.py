@@ -544,17 +544,26 @@ def test_torque_limits_that_cannot_hold_gravity_fail(formulation):
     assert np.all(np.abs(sol.tau[:6]) <= 1.0 + 1e-6)
 
 
+def _two_ticks(a, b, **config):
+    """A gain QP with `config` solved at case a, then at case b (the second tick sees the
+    first's gains as the previous ones): (its solution at a, its solution at b), both
+    successful, b's satisfying the QP's equations."""
+    qp = make_gain_qp(a.plant, HardCfg(**config), a.selected)
+    sa = qp.solve(a.ctx, a.points, a.q_ref, a.v_ref, a.q_posture)
+    sb = qp.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
+    assert sa.success and sb.success
+    check_solution(b, qp, sb)
+    return sa, sb
+
+
 def test_gain_rate_term_pulls_towards_previous_gains():
     a = biped_case(seed=6)
     b = biped_case(a.plant, seed=7)
     free = make_gain_qp(a.plant, HardCfg(), a.selected)
     # the term measures each gain over its bound: 1e3 makes a 10 % change of a gain cost 10
-    sticky = make_gain_qp(a.plant, HardCfg(gain_rate_weight=1e3), a.selected)
-    sa = sticky.solve(a.ctx, a.points, a.q_ref, a.v_ref, a.q_posture)
-    sb = sticky.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
+    sa, sb = _two_ticks(a, b, gain_rate_weight=1e3)
     fb = free.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
-    assert sa.success and sb.success and fb.success
-    check_solution(b, sticky, sb)
+    assert fb.success
     d_sticky = np.abs(sb.B_S - sa.B_S).sum() + np.abs(sb.K_S - sa.K_S).sum()
     d_free = np.abs(fb.B_S - sa.B_S).sum() + np.abs(fb.K_S - sa.K_S).sum()
     assert d_sticky < 0.5 * d_free
@@ -568,11 +577,7 @@ def test_damping_rate_weight_holds_b_and_leaves_k_to_the_gain_rate_weight():
     b = biped_case(a.plant, seed=7)
 
     def change(**kw):
-        qp = make_gain_qp(a.plant, HardCfg(gain_rate_weight=1e2, **kw), a.selected)
-        sa = qp.solve(a.ctx, a.points, a.q_ref, a.v_ref, a.q_posture)
-        sb = qp.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
-        assert sa.success and sb.success
-        check_solution(b, qp, sb)
+        sa, sb = _two_ticks(a, b, gain_rate_weight=1e2, **kw)
         return np.abs(sb.K_S - sa.K_S).sum(), np.abs(sb.B_S - sa.B_S).sum()
 
     dk_one, db_one = change()
@@ -833,18 +838,13 @@ def test_gain_fall_weight_lets_gains_rise_and_holds_their_falls():
     a = biped_case(seed=6)
     b = biped_case(a.plant, seed=7)
 
-    def step(**kw):
-        qp = make_gain_qp(a.plant, HardCfg(**kw), a.selected)
-        sa = qp.solve(a.ctx, a.points, a.q_ref, a.v_ref, a.q_posture)
-        sb = qp.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture)
-        assert sa.success and sb.success
-        check_solution(b, qp, sb)
-        return np.concatenate([sb.K_S - sa.K_S, sb.B_S - sa.B_S])
+    def falls(**kw):
+        sa, sb = _two_ticks(a, b, **kw)
+        return np.maximum(-np.concatenate([sb.K_S - sa.K_S, sb.B_S - sa.B_S]), 0.0).sum()
 
-    free, held = step(), step(gain_fall_weight=1e4)
-    falls = lambda d: np.maximum(-d, 0.0).sum()  # noqa: E731
-    assert falls(free) > 0
-    assert falls(held) < 0.5 * falls(free)
+    free, held = falls(), falls(gain_fall_weight=1e4)
+    assert free > 0
+    assert held < 0.5 * free
     with pytest.raises(ValueError, match="gain_fall_weight"):
         make_gain_qp(a.plant, HardCfg(gain_fall_weight=1.0, gain_change_weight=1.0),
                      a.selected)

@@ -90,6 +90,15 @@ class GainQpConfig(QpSolverConfig):
     # between 0 and its bound as the joint turns where K stays (beyond the paper;
     # docs/reproduction.md, "The gain-rate weight over the families").
     damping_rate_weight: Optional[float] = None
+    # w_t: weight of ||(K - K_prev - dK_prev) / K_n||^2 + ||(B - B_prev - dB_prev) / B_n||^2,
+    # dK_prev = the previous tick's change K_prev - K_prev2 (each centre clipped to the
+    # gain's box): the squared second difference of the gain profile, its discrete
+    # curvature. It leaves a ramp free (a gain may keep rising or falling at its rate) and
+    # charges a turn: what it penalises is the direction reversal itself, not the change
+    # (beyond the paper; docs/reproduction.md, "A curvature term on the gains"); 0 = off.
+    gain_trend_weight: float = 0.0
+    # w_tB: the curvature term's weight on B; None = gain_trend_weight.
+    damping_trend_weight: Optional[float] = None
     # w_c: weight of sum_i |K_i - K_prev,i| / K_n,i + |B_i - B_prev,i| / B_n,i, an L1 gain
     # change with the same previous gains and norms (a slack per gain, 4 rows per selected
     # joint); 0 = off. Unlike the quadratic term it leaves a gain exactly where it was

@@ -10,6 +10,7 @@ coefficients lambda, by solving the QP of eqs. (10)-(15):
          (both are fall_diagram.tasks objects: PostureTask, ComTask)
        + w_lambda ||lambda||^2 + w_G (||K||^2 + ||B||^2)           eq. (14)
        + w_r (||K - K_prev||^2 + ||B - B_prev||^2)                 optional gain-rate term
+       + w_t (||K - 2 K_prev + K_prev2||^2 + (the same for B))       optional curvature term
     s.t. H_f qdd + C_f - (J^T G)_f lambda = 0                      unactuated rows of (10)
          H_S qdd + C_S - (J^T G)_S lambda = diag(e_S) K + diag(edot_S) B       (15)
          tau_lo_S <= diag(e_S) K + diag(edot_S) B <= tau_hi_S                  (12), (15)
@@ -308,6 +309,8 @@ class GainQp:
         self.num_ticks = 0
         self.K_prev: Optional[np.ndarray] = None  # last successful gains (SI)
         self.B_prev: Optional[np.ndarray] = None
+        self.dK_prev: Optional[np.ndarray] = None  # the last successful tick's change
+        self.dB_prev: Optional[np.ndarray] = None
         self.last_program: Optional[_Program] = None
 
     # ---------------------------------------------------------------------------------
@@ -323,6 +326,8 @@ class GainQp:
         """Forget warm starts and the previous gains (the cached programs stay)."""
         self.K_prev = None
         self.B_prev = None
+        self.dK_prev = None
+        self.dB_prev = None
         for p in self._cache.values():
             p.x_prev = None
 
@@ -345,7 +350,7 @@ class GainQp:
 
     def solve(self, plant_context, contact_points, q_ref, v_ref, q_posture,
               com_target=None, gains_prev=None, tasks=(), hold=None,
-              pd_model=None) -> GainQpSolution:
+              pd_model=None, gains_trend=None) -> GainQpSolution:
         """One control tick at the state stored in plant_context.
 
         contact_points: sequence of ContactPoint. q_ref, v_ref, q_posture: per actuator
@@ -362,7 +367,10 @@ class GainQp:
         v_ref that drives a non-selected joint (NaN: a joint whose torque is free, as
         everywhere without pd_model); that joint's torque stays within
         config.pd_model_band x its effort of the PD's torque at this state (clipped to the
-        effort). Never raises.
+        effort). gains_trend: (dK, dB), the change of the previous tick's gains from the
+        tick before (zero where there is none), for the curvature term
+        (config.gain_trend_weight); None: this object's last successful change. Never
+        raises.
         """
         t0 = time.perf_counter()
         self.num_ticks += 1
@@ -370,6 +378,9 @@ class GainQp:
             if gains_prev is not None:
                 self.K_prev = np.asarray(gains_prev[0], dtype=float).reshape(self.nS)
                 self.B_prev = np.asarray(gains_prev[1], dtype=float).reshape(self.nS)
+            if gains_trend is not None:
+                self.dK_prev = np.asarray(gains_trend[0], dtype=float).reshape(self.nS)
+                self.dB_prev = np.asarray(gains_trend[1], dtype=float).reshape(self.nS)
             return self._solve(plant_context, contact_points, q_ref, v_ref, q_posture,
                                com_target, t0, tasks, hold, pd_model)
         except Exception as exc:  # noqa: BLE001 - the caller keeps its last gains
@@ -460,6 +471,7 @@ class GainQp:
             add_task_costs(prog, terms, None, None, prog.var("qdd"))
         prog.Q[prog.diag] += prog.dg
         self._gain_rate_cost(prog)
+        self._gain_trend_cost(prog)
         self._gain_change_cost(prog)
         if not prog.finite():
             return self._fail("nan_input", t0, program_built=built, program_id=prog.build_id)
@@ -651,6 +663,28 @@ class GainQp:
         prog.bq[prog.var("b")] -= 2.0 * wb * cb * bp
         prog.c0 += float(wr * (kp @ kp) + wb * (bp @ bp))
 
+    def _gain_trend_cost(self, prog) -> None:
+        """w_t ||(K - K_prev - dK_prev) / K_n||^2 + w_tB ||(B - B_prev - dB_prev) / B_n||^2
+        (w_tB: damping_trend_weight, or w_t):
+        the squared second difference of each gain's profile, centred on the previous
+        gains moved on by their last change (clipped to the gains' box)."""
+        cfg = self.config
+        wt = cfg.gain_trend_weight
+        wtb = wt if cfg.damping_trend_weight is None else cfg.damping_trend_weight
+        if not ((wt > 0 or wtb > 0) and self.K_prev is not None):
+            return
+        dk = np.zeros(self.nS) if self.dK_prev is None else self.dK_prev
+        db = np.zeros(self.nS) if self.dB_prev is None else self.dB_prev
+        kc = np.clip(self.K_prev + dk, 0.0, self.k_max_S) / self.k_norm
+        bc = np.clip(self.B_prev + db, 0.0, self.b_max_S) / self.b_norm
+        ck = cfg.k_scale / self.k_norm
+        cb = cfg.b_scale / self.b_norm
+        prog.Q[prog.k_cols, prog.k_cols] += 2.0 * wt * ck * ck
+        prog.Q[prog.b_cols, prog.b_cols] += 2.0 * wtb * cb * cb
+        prog.bq[prog.var("k")] -= 2.0 * wt * ck * kc
+        prog.bq[prog.var("b")] -= 2.0 * wtb * cb * bc
+        prog.c0 += float(wt * (kc @ kc) + wtb * (bc @ bc))
+
     def _gain_change_cost(self, prog) -> None:
         """w_c sum(|K - K_prev| / K_n + |B - B_prev| / B_n) through the slacks dk, db of
         the rows dk -+ (K - K_prev) / K_n >= 0 (off, -inf, until there is a previous
@@ -685,6 +719,8 @@ class GainQp:
         else:
             qdd = xs[prog.var("qdd")].copy()
             tau[self.act_NS] = H[self.v_NS] @ qdd + C[self.v_NS] - JtG[self.v_NS] @ lam
+        if self.K_prev is not None:
+            self.dK_prev, self.dB_prev = K - self.K_prev, Bg - self.B_prev
         self.K_prev, self.B_prev = K.copy(), Bg.copy()
         sol = GainQpSolution(
             success=True, status=status, qdd=qdd, lambda_=lam.copy(),

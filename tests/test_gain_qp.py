@@ -587,6 +587,39 @@ def test_damping_rate_weight_holds_b_and_leaves_k_to_the_gain_rate_weight():
     assert dk_b > dk_one
 
 
+def test_gain_trend_term_charges_a_turn_not_a_ramp():
+    """`gain_trend_weight` centres each gain on the previous one moved on by its last
+    change: a heavy weight continues the ramp (K_prev + dK), where the gain-rate term at
+    the same weight holds the gain at K_prev, as the trend term does with no change."""
+    a = biped_case(seed=6)
+    b = biped_case(a.plant, seed=7)
+    n = len(a.selected)
+    K0, B0 = np.full(n, 600.0), np.full(n, 40.0)
+    dK, dB = np.full(n, 150.0), np.zeros(n)  # (B is pinned by the torque at this state)
+
+    def solve(trend, **kw):
+        qp = make_gain_qp(a.plant, HardCfg(k_max=2000.0, b_max=200.0, **kw), a.selected)
+        sol = qp.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture, gains_prev=(K0, B0),
+                       gains_trend=trend)
+        assert sol.success
+        check_solution(b, qp, sol)
+        return sol
+
+    ramp = solve((dK, dB), gain_trend_weight=1e8)
+    held = solve((0 * dK, dB), gain_trend_weight=1e8)
+    rate = solve((dK, dB), gain_rate_weight=1e8)
+    free = solve((dK, dB))
+    # the free QP moves the gains far from both centres, so the assertions below can fail
+    assert np.abs(free.K_S - K0).max() > 300.0
+    # the torque this state needs moves the gains off their centre (K e + B edot is
+    # nearly fixed by the contact rows), alike for both centres: the ramp's gains are the
+    # held ones moved on by the trend
+    np.testing.assert_allclose(ramp.K_S - held.K_S, dK, rtol=0.3)
+    # with no trend the term is the gain-rate term's
+    np.testing.assert_allclose(held.K_S, rate.K_S, atol=1.0)
+    np.testing.assert_allclose(held.B_S, rate.B_S, atol=0.1)
+
+
 def test_engagement_floor_is_a_least_stiffness_dropped_only_when_infeasible():
     """K >= 0.2 K_max on the selected joints (the floor's torque fits the limits here, so
     it is not lowered); the paper's QP leaves joints below it. With a qdd box too small

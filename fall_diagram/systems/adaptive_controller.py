@@ -162,6 +162,9 @@ class AdaptiveGains(GainController):
         # each selected motor's last successful gains (NaN: none yet)
         self._last_kp_index = self.DeclareDiscreteState(np.full(nu, np.nan))
         self._last_kd_index = self.DeclareDiscreteState(np.full(nu, np.nan))
+        # and the change of those gains at that tick (0: none), for the curvature term
+        self._dkp_index = self.DeclareDiscreteState(np.zeros(nu))
+        self._dkd_index = self.DeclareDiscreteState(np.zeros(nu))
         # the last successful tick's joint accelerations (actuator order), for the hold rows
         self._qdd_index = self.DeclareDiscreteState(np.zeros(nu))
         # the last tick's time and joint velocities (actuator order; time < 0: none yet),
@@ -426,6 +429,9 @@ class AdaptiveGains(GainController):
         points = self.touching_points(kinematics.context, in_contact)
         solution = None
         airborne = not points  # the chains bounced off: no contact for the QP
+        # the gains' last change, for the curvature term (GainQpConfig.gain_trend_weight)
+        dkp = context.get_discrete_state(self._dkp_index).get_value().copy()
+        dkd = context.get_discrete_state(self._dkd_index).get_value().copy()
         if kinematics.finite and (points or self._airborne_qp):  # else: hold, no failure
             prev = (last_kp[sel], last_kd[sel]) if np.isfinite(last_kp[sel]).all() else None
             qdd_prev = context.get_discrete_state(self._qdd_index).get_value()
@@ -435,15 +441,25 @@ class AdaptiveGains(GainController):
                 self._com_target(kinematics, in_contact), gains_prev=prev,
                 tasks=self._tasks + self._active_head_dampers(kinematics.context),
                 hold=(self.hold_after(context.get_time(), impact_times), qdd_prev, measured,
-                      self._h or None), pd_model=pd_model)
+                      self._h or None), pd_model=pd_model,
+                gains_trend=(dkp[sel], dkd[sel]))
         ok = solution is not None and solution.success
         if ok:  # K, B >= 0 hold to the solver's tolerance: clip its -1e-10s
-            last_kp[sel] = np.maximum(solution.K_S, 0.0)
-            last_kd[sel] = np.maximum(solution.B_S, 0.0)
+            new_kp = np.maximum(solution.K_S, 0.0)
+            new_kd = np.maximum(solution.B_S, 0.0)
+            known = np.isfinite(last_kp[sel])
+            dkp[sel] = np.where(known, new_kp - np.where(known, last_kp[sel], 0.0), 0.0)
+            dkd[sel] = np.where(known, new_kd - np.where(known, last_kd[sel], 0.0), 0.0)
+            last_kp[sel] = new_kp
+            last_kd[sel] = new_kd
             discrete_state.get_mutable_vector(self._qdd_index).SetFromVector(
                 solution.qdd[self._act_v])
         elif not (airborne and not self._airborne_qp):
             status = QP_STATUS.pack(status, failures=QP_STATUS.get(status, "failures") + 1)
+        if not ok:  # the gains are held: their last change is none
+            dkp[sel], dkd[sel] = 0.0, 0.0
+        discrete_state.get_mutable_vector(self._dkp_index).SetFromVector(dkp)
+        discrete_state.get_mutable_vector(self._dkd_index).SetFromVector(dkd)
         # selected motors: this tick's gains, else the last feasible ones, else stiff
         have = sel[np.isfinite(last_kp[sel])]
         kp[have], kd[have] = last_kp[have], last_kd[have]

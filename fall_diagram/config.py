@@ -546,6 +546,10 @@ class StanceConfig:
     # Torso upright (vector orientation task on the torso's z axis).
     torso_kp: float = 50.0
     torso_weight: float = 10.0
+    # The same task's stiffness on the torso's forward or backward lean alone (the error
+    # along its heading; critically damped), torso_kp on its sideways lean; null: torso_kp
+    # for both (docs/reproduction.md, "Stance ablations").
+    torso_pitch_kp: Optional[float] = None
     # Posture task towards the posture frozen at the impact (q_init for joints that did
     # not impact).
     posture_kp: float = 10.0

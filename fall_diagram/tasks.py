@@ -218,11 +218,21 @@ class VectorOrientationTask(Task):
 
     default_name = "vector_orientation"
 
-    def __init__(self, body_frame, u_B, u_target_W, **kw):
+    def __init__(self, body_frame, u_B, u_target_W, pitch_kp: Optional[float] = None,
+                 forward_B=(1.0, 0.0, 0.0), **kw):
+        """pitch_kp: the stiffness (1/s^2, critically damped) of the error's component
+        along the body's heading (forward_B projected on the plane normal to u_target_W:
+        a forward or backward lean of u), kp the rest (a sideways lean); None: kp for
+        all."""
         super().__init__(**kw)
         self.frame = _FrameRef(body_frame)
         self.u_B = _unit(u_B, "u_B")
         self.u_target_W = _unit(u_target_W, "u_target_W")
+        if pitch_kp is not None and pitch_kp < 0:
+            raise ValueError(f"task {self.name}: pitch_kp must be >= 0")
+        self.pitch_kp = None if pitch_kp is None else float(pitch_kp)
+        self.forward_B = _unit(forward_B, "forward_B")
+        self._heading = None  # the last evaluate()'s heading (world), with pitch_kp
 
     @property
     def dim(self) -> int:
@@ -244,7 +254,23 @@ class VectorOrientationTask(Task):
             context, _kV, B, np.zeros(3), W, W).rotational()
         J = skew(u) @ Jw
         Jdot_v = -(_cross(a_vp, u) + _cross(w, _cross(w, u)))
+        if self.pitch_kp is not None:
+            f = B.CalcRotationMatrixInWorld(context).matrix() @ self.forward_B
+            f = f - float(f @ self.u_target_W) * self.u_target_W
+            n = float(np.linalg.norm(f))
+            self._heading = f / n if n > 1e-9 else None
         return TaskTerm(g=self.u_target_W - u, J=J, Jdot_v=Jdot_v, g_dot=_cross(u, w))
+
+    def desired_acceleration(self, term: TaskTerm) -> np.ndarray:
+        """-kp g - kv g_dot; with pitch_kp, the components along the heading with
+        pitch_kp and 2 sqrt(pitch_kp) instead."""
+        out = super().desired_acceleration(term)
+        h = self._heading
+        if self.pitch_kp is None or h is None:
+            return out
+        kv_p = 2.0 * math.sqrt(self.pitch_kp)
+        along = -(self.pitch_kp * float(h @ term.g) + kv_p * float(h @ term.g_dot))
+        return out + (along - float(h @ out)) * h
 
 
 def _horizontal(a, up) -> np.ndarray:

@@ -290,6 +290,35 @@ def test_vector_orientation_task_moves_toward_target(hrp4):
     assert np.linalg.norm(task.evaluate(hrp4, ctx).g) < 0.01 * e0
 
 
+def test_vector_orientation_pitch_kp_acts_on_the_lean_along_the_heading_alone(hrp4):
+    """With pitch_kp the torso-upright task's desired acceleration has pitch_kp (and its
+    critical damping) along the torso's heading (its forward axis projected on the
+    horizontal plane) and kp across it: a torso leaning forward and sideways at once is
+    asked to straighten its forward lean at the slower rate."""
+    ctx = hrp4.CreateDefaultContext()
+    rng = np.random.default_rng(4)
+    q, v = random_state(hrp4, rng)
+    R = RotationMatrix(RollPitchYaw(0.25, 0.4, 0.7))  # lean sideways and forward, turned
+    q[:4] = R.ToQuaternion().wxyz()
+    _set(hrp4, ctx, q, v)
+    plain = VectorOrientationTask("torso", [0, 0, 1], [0, 0, 1], kp=50.0)
+    slow = VectorOrientationTask("torso", [0, 0, 1], [0, 0, 1], kp=50.0, pitch_kp=10.0)
+    a, b = plain.evaluate(hrp4, ctx), slow.evaluate(hrp4, ctx)
+    np.testing.assert_allclose(a.g, b.g)
+    np.testing.assert_allclose(a.J, b.J)
+    f = hrp4.GetFrameByName("torso").CalcRotationMatrixInWorld(ctx).matrix()[:, 0]
+    h = np.array([f[0], f[1], 0.0]) / np.linalg.norm(f[:2])
+    lat = np.cross([0.0, 0.0, 1.0], h)
+    da, db = plain.desired_acceleration(a), slow.desired_acceleration(b)
+    assert abs(h @ a.g) > 0.1 and abs(lat @ a.g) > 0.1  # both leans are there
+    np.testing.assert_allclose(h @ db, -10.0 * (h @ b.g) - 2 * np.sqrt(10.0) * (h @ b.g_dot))
+    np.testing.assert_allclose(lat @ db, lat @ da)
+    np.testing.assert_allclose(db[2], da[2])
+    assert abs(h @ db - h @ da) > 0.1 * abs(h @ da)
+    with pytest.raises(ValueError, match="pitch_kp"):
+        VectorOrientationTask("torso", [0, 0, 1], [0, 0, 1], pitch_kp=-1.0)
+
+
 def test_joint_limit_damper_stops_joints_before_their_limits(hrp4):
     """A joint heading for a limit inside the interaction distance is asked for the
     deceleration that, held, stops it at the safety distance (simulated here in 1 ms

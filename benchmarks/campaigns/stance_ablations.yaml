@@ -144,3 +144,35 @@ stance_torso_weight_heldout:
       base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
       base_speed: {uniform: [0.0, 0.8]}
       base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
+# The stance's torso task with a slower stiffness on the forward/backward lean alone
+# (stance.torso_pitch_kp 10; torso_kp 50 stays on the sideways lean): the suite's 100
+# drops (`drops`; the suite's adaptive rows are the defaults) and the 60 held-out drops
+# of seed 11 (`heldout`, stiff and adaptive; their defaults: stance_torso_weight_heldout):
+#   fall-diagram sweep benchmarks/campaigns/stance_ablations.yaml --campaign stance_torso_pitch_kp --workers 2 --out out/stance_torso_pitch_kp
+stance_torso_pitch_kp:
+  methods: [adaptive]
+  duration: 7.0
+  run_time_limit: 600.0
+  families:
+  - name: drops
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 100
+    seed: 1
+    set: {controller.adaptive.stance.torso_pitch_kp: 10.0}
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}
+  - name: heldout
+    scenario: {file: ../../scenarios/drop_1m.yaml, name: drop_1m}
+    samples: 60
+    seed: 11
+    set: {controller.adaptive.stance.torso_pitch_kp: 10.0}
+    random:
+      drop_height: {uniform: [0.3, 1.5]}
+      base_tilt: {uniform: [0.0, 0.15]}
+      base_tilt_azimuth_deg: {uniform: [-180.0, 180.0]}
+      base_speed: {uniform: [0.0, 0.8]}
+      base_velocity_azimuth_deg: {uniform: [-180.0, 180.0]}

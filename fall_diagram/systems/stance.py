@@ -110,7 +110,8 @@ class StanceController(TickedController):
                              weight=c.com_weight, kp=c.com_height_kp)
         self.torso = VectorOrientationTask(robot.frame("torso"), [0.0, 0.0, 1.0],
                                            [0.0, 0.0, 1.0], name="stance_torso",
-                                           weight=c.torso_weight, kp=c.torso_kp)
+                                           weight=c.torso_weight, kp=c.torso_kp,
+                                           pitch_kp=c.torso_pitch_kp)
         self.posture = PostureTask(robot.to_actuators(self.q_init), name="stance_posture",
                                    weight=c.posture_weight, kp=c.posture_kp)
         self.air_posture = PostureTask(robot.to_actuators(self.q_init),

@@ -175,6 +175,12 @@ class GainQpConfig(QpSolverConfig):
     pd_model_band: float = 0.1
     # Over-damping ratio c: B >= c K (s); None = off (the authors' later code: 0.1).
     overdamping_ratio: Optional[float] = None
+    # B / B_n = K / K_n on every selected joint (each gain over its upper bound, or over
+    # k_scale, b_scale when unbounded): one compliance scale per joint, K = s K_max and
+    # B = s B_max, s in [0, 1], so that the joint's one torque equation determines it
+    # (beyond the paper, whose K and B the torque does not separate; an ablation:
+    # docs/reproduction.md, "A curvature term on the gains"). Not with overdamping_ratio.
+    damping_tie: bool = False
     # Decision-variable scaling: k = K / k_scale (Nm/rad per unit).
     k_scale: float = 100.0
     # Decision-variable scaling: b = B / b_scale (Nm s/rad per unit).

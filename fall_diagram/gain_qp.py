@@ -19,7 +19,7 @@ coefficients lambda, by solving the QP of eqs. (10)-(15):
          solve()'s pd_model gives gains for)
          (-vbar - V_c)/dT <= J_c qdd + Jdot_c v <= (vbar - V_c)/dT             (11)
          -qdd_bar <= qdd <= qdd_bar, lambda >= 0, K >= 0, B >= 0               (13)
-         optional: K <= k_max, B <= b_max, B >= c K,
+         optional: K <= k_max, B <= b_max, B >= c K, B / B_n = K / K_n,
          K / K_max >= engagement floor (or K / K_max + B / B_max, engagement_mode)
 
 Rows of (11) (config.contact_velocity_mode): "body" (default, the paper's S_M J with S_M =
@@ -134,6 +134,7 @@ class _Program(QpProgram):
         reduced = o._reduced
         slack = ncv if cfg.contact_velocity_slack_weight is not None else 0
         od = nS if cfg.overdamping_ratio is not None else 0
+        tie = nS if cfg.damping_tie else 0
         nch = nS if (cfg.gain_change_weight > 0 or cfg.gain_fall_weight > 0) else 0
         super().__init__(
             [("qdd", 0 if reduced else nv), ("lam", nl), ("k", nS), ("b", nS),
@@ -141,6 +142,7 @@ class _Program(QpProgram):
             [] if reduced else [("floating", nF), ("selected", nS)],
             [("ns", 0 if reduced else nNS), ("tau_S", nS), ("cv", ncv),
              ("qdd_box", nv if reduced and o._qdd_box else 0), ("overdamping", od),
+             ("tie", tie),
              ("tau_hold", 2 * (2 if cfg.hold_acceleration_gain is not None else 1) * nS
               if cfg.hold_torque_rows else 0),
              ("engaged", nS if cfg.engagement_floor is not None else 0),
@@ -169,6 +171,12 @@ class _Program(QpProgram):
             self.A[r, self.k_cols] = -cfg.overdamping_ratio * sK
             self.A[r, self.b_cols] = sB
             self.lb[r] = 0.0
+        if tie:  # B / B_n - K / K_n = 0
+            r = self.ineq("tie").start + iS
+            self.A[r, self.k_cols] = -sK / o.k_norm
+            self.A[r, self.b_cols] = sB / o.b_norm
+            self.lb[r] = 0.0
+            self.ub[r] = 0.0
         if nch:  # dk -+ (K - K_prev) / K_n >= 0, db likewise (bounds set per tick)
             r = self.ineq("change").start + iS
             for m, (cols, col_s, sc, nrm) in enumerate(
@@ -294,6 +302,9 @@ class GainQp:
                            kv=cfg.com_kv)
         self._solver_name, self._solver, self._options, self.solver_available = make_solver(
             cfg.solver, cfg.use_tuned_solver_defaults, cfg.solver_options, "GainQp")
+        if cfg.damping_tie and cfg.overdamping_ratio is not None:
+            raise ValueError("GainQp: damping_tie and overdamping_ratio both tie B to K: "
+                             "set one of them")
         if cfg.gain_change_weight > 0 and cfg.gain_fall_weight > 0:
             raise ValueError("GainQp: gain_change_weight and gain_fall_weight share their "
                              "slacks: set one of them")

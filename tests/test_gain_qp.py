@@ -620,6 +620,26 @@ def test_gain_trend_term_charges_a_turn_not_a_ramp():
     np.testing.assert_allclose(held.B_S, rate.B_S, atol=0.1)
 
 
+def test_damping_tie_makes_one_scale_per_joint():
+    """`damping_tie`: B / B_max = K / K_max on every selected joint, the solution still
+    satisfying the QP's equations; the free QP splits them otherwise, so the check can
+    fail. Refused with overdamping_ratio."""
+    mc = biped_case(seed=2)
+
+    def solve(**kw):
+        qp = make_gain_qp(mc.plant, HardCfg(k_max=2000.0, b_max=200.0, **kw), mc.selected)
+        sol = qp.solve(mc.ctx, mc.points, mc.q_ref, mc.v_ref, mc.q_posture)
+        assert sol.success
+        check_solution(mc, qp, sol)
+        return sol
+
+    free, tied = solve(), solve(damping_tie=True)
+    assert np.abs(free.K_S / 2000.0 - free.B_S / 200.0).max() > 0.05
+    np.testing.assert_allclose(tied.K_S / 2000.0, tied.B_S / 200.0, atol=1e-6)
+    with pytest.raises(ValueError, match="damping_tie"):
+        make_gain_qp(mc.plant, HardCfg(damping_tie=True, overdamping_ratio=0.1), mc.selected)
+
+
 def test_engagement_floor_is_a_least_stiffness_dropped_only_when_infeasible():
     """K >= 0.2 K_max on the selected joints (the floor's torque fits the limits here, so
     it is not lowered); the paper's QP leaves joints below it. With a qdd box too small

@@ -99,6 +99,11 @@ class GainQpConfig(QpSolverConfig):
     gain_trend_weight: float = 0.0
     # w_tB: the curvature term's weight on B; None = gain_trend_weight.
     damping_trend_weight: Optional[float] = None
+    # The curvature term acts on a selected joint only for this long after the first
+    # impact of a body that selects it (s; the absorption), and not after: the gains then
+    # move as the gain-rate term alone lets them (a body that slides on after the
+    # landing). None: for the whole time in S.
+    gain_trend_window: Optional[float] = None
     # w_c: weight of sum_i |K_i - K_prev,i| / K_n,i + |B_i - B_prev,i| / B_n,i, an L1 gain
     # change with the same previous gains and norms (a slack per gain, 4 rows per selected
     # joint); 0 = off. Unlike the quadratic term it leaves a gain exactly where it was

@@ -322,6 +322,7 @@ class GainQp:
         self.B_prev: Optional[np.ndarray] = None
         self.dK_prev: Optional[np.ndarray] = None  # the last successful tick's change
         self.dB_prev: Optional[np.ndarray] = None
+        self._trend_scale: Optional[np.ndarray] = None  # this tick's per-joint factor
         self.last_program: Optional[_Program] = None
 
     # ---------------------------------------------------------------------------------
@@ -380,8 +381,9 @@ class GainQp:
         config.pd_model_band x its effort of the PD's torque at this state (clipped to the
         effort). gains_trend: (dK, dB), the change of the previous tick's gains from the
         tick before (zero where there is none), for the curvature term
-        (config.gain_trend_weight); None: this object's last successful change. Never
-        raises.
+        (config.gain_trend_weight), and optionally a third element, a per-joint factor
+        on that term's weights (0: off for the joint this tick); None: this object's last
+        successful change. Never raises.
         """
         t0 = time.perf_counter()
         self.num_ticks += 1
@@ -389,9 +391,12 @@ class GainQp:
             if gains_prev is not None:
                 self.K_prev = np.asarray(gains_prev[0], dtype=float).reshape(self.nS)
                 self.B_prev = np.asarray(gains_prev[1], dtype=float).reshape(self.nS)
+            self._trend_scale = None
             if gains_trend is not None:
                 self.dK_prev = np.asarray(gains_trend[0], dtype=float).reshape(self.nS)
                 self.dB_prev = np.asarray(gains_trend[1], dtype=float).reshape(self.nS)
+                if len(gains_trend) > 2 and gains_trend[2] is not None:
+                    self._trend_scale = np.asarray(gains_trend[2], dtype=float).reshape(self.nS)
             return self._solve(plant_context, contact_points, q_ref, v_ref, q_posture,
                                com_target, t0, tasks, hold, pd_model)
         except Exception as exc:  # noqa: BLE001 - the caller keeps its last gains
@@ -688,13 +693,15 @@ class GainQp:
         db = np.zeros(self.nS) if self.dB_prev is None else self.dB_prev
         kc = np.clip(self.K_prev + dk, 0.0, self.k_max_S) / self.k_norm
         bc = np.clip(self.B_prev + db, 0.0, self.b_max_S) / self.b_norm
+        if self._trend_scale is not None:
+            wt, wtb = wt * self._trend_scale, wtb * self._trend_scale
         ck = cfg.k_scale / self.k_norm
         cb = cfg.b_scale / self.b_norm
         prog.Q[prog.k_cols, prog.k_cols] += 2.0 * wt * ck * ck
         prog.Q[prog.b_cols, prog.b_cols] += 2.0 * wtb * cb * cb
         prog.bq[prog.var("k")] -= 2.0 * wt * ck * kc
         prog.bq[prog.var("b")] -= 2.0 * wtb * cb * bc
-        prog.c0 += float(wt * (kc @ kc) + wtb * (bc @ bc))
+        prog.c0 += float(np.sum(wt * kc * kc) + np.sum(wtb * bc * bc))
 
     def _gain_change_cost(self, prog) -> None:
         """w_c sum(|K - K_prev| / K_n + |B - B_prev| / B_n) through the slacks dk, db of

@@ -618,6 +618,11 @@ def test_gain_trend_term_charges_a_turn_not_a_ramp():
     # with no trend the term is the gain-rate term's
     np.testing.assert_allclose(held.K_S, rate.K_S, atol=1.0)
     np.testing.assert_allclose(held.B_S, rate.B_S, atol=0.1)
+    # a per-joint factor of 0 (the controller's gain_trend_window) turns it off there
+    half = np.arange(n) < n // 2
+    part = solve((dK, dB, half.astype(float)), gain_trend_weight=1e8)
+    np.testing.assert_allclose(part.K_S[half] - held.K_S[half], dK[half], rtol=0.3)
+    assert np.abs(part.K_S[~half] - ramp.K_S[~half]).max() > 100.0
 
 
 def test_damping_tie_makes_one_scale_per_joint():

@@ -442,7 +442,7 @@ class AdaptiveGains(GainController):
                 tasks=self._tasks + self._active_head_dampers(kinematics.context),
                 hold=(self.hold_after(context.get_time(), impact_times), qdd_prev, measured,
                       self._h or None), pd_model=pd_model,
-                gains_trend=(dkp[sel], dkd[sel]))
+                gains_trend=(dkp[sel], dkd[sel], self._trend_scale(t_now, impact_times, sel)))
         ok = solution is not None and solution.success
         if ok:  # K, B >= 0 hold to the solver's tolerance: clip its -1e-10s
             new_kp = np.maximum(solution.K_S, 0.0)
@@ -481,6 +481,22 @@ class AdaptiveGains(GainController):
         discrete_state.get_mutable_vector(self._last_kp_index).SetFromVector(last_kp)
         discrete_state.get_mutable_vector(self._last_kd_index).SetFromVector(last_kd)
         return kp, kd
+
+    def _trend_scale(self, t: float, impact_times: np.ndarray, sel: np.ndarray):
+        """1 for the selected motors within GainQpConfig.gain_trend_window of the first
+        impact of a body that selects them (the unchained ones: of the landing), else 0;
+        None when the window is off."""
+        window = self._qp_config.gain_trend_window
+        if window is None:
+            return None
+        first = np.full(self.robot.nu, np.inf)
+        for k in np.flatnonzero(impact_times >= 0):
+            m = self._body_motors[k]
+            first[m] = np.minimum(first[m], impact_times[k])
+        landed = impact_times[self._landing_bodies]
+        if len(self._unchained) and np.any(landed >= 0):
+            first[self._unchained] = np.minimum(first[self._unchained], landed[landed >= 0].min())
+        return (t - first[sel] < window).astype(float)
 
     def touching_points(self, ctx, in_contact: list[int]) -> list[ContactPoint]:
         """The contact points of the touching impact bodies, each body's with the normal of

@@ -661,27 +661,32 @@ class GainQp:
                 ed_max = np.maximum(ed_max, np.abs(edr))
         return e_max, ed_max
 
+    def _gain_quadratic(self, prog, wk, wb, k_centre, b_centre) -> None:
+        """wk ||(K - k_centre) / K_n||^2 + wb ||(B - b_centre) / B_n||^2 (SI centres; the
+        weights scalars or per joint), each gain over its norm (its upper bound, or the
+        scaling)."""
+        cfg = self.config
+        ck = cfg.k_scale / self.k_norm  # d(K/K_n)/dk
+        cb = cfg.b_scale / self.b_norm
+        kc, bc = k_centre / self.k_norm, b_centre / self.b_norm
+        prog.Q[prog.k_cols, prog.k_cols] += 2.0 * wk * ck * ck
+        prog.Q[prog.b_cols, prog.b_cols] += 2.0 * wb * cb * cb
+        prog.bq[prog.var("k")] -= 2.0 * wk * ck * kc
+        prog.bq[prog.var("b")] -= 2.0 * wb * cb * bc
+        prog.c0 += float(np.sum(wk * kc * kc) + np.sum(wb * bc * bc))
+
     def _gain_rate_cost(self, prog) -> None:
         """w_r ||(K - K_prev) / K_n||^2 + w_rB ||(B - B_prev) / B_n||^2 (w_rB:
-        damping_rate_weight, or w_r), the previous successful tick's gains, each over its
-        norm (its upper bound, or the scaling)."""
+        damping_rate_weight, or w_r), the previous successful tick's gains."""
         cfg = self.config
         wr = cfg.gain_rate_weight
         wb = wr if cfg.damping_rate_weight is None else cfg.damping_rate_weight
-        if not ((wr > 0 or wb > 0) and self.K_prev is not None):
-            return
-        ck = cfg.k_scale / self.k_norm  # d(K/K_n)/dk
-        cb = cfg.b_scale / self.b_norm
-        kp, bp = self.K_prev / self.k_norm, self.B_prev / self.b_norm
-        prog.Q[prog.k_cols, prog.k_cols] += 2.0 * wr * ck * ck
-        prog.Q[prog.b_cols, prog.b_cols] += 2.0 * wb * cb * cb
-        prog.bq[prog.var("k")] -= 2.0 * wr * ck * kp
-        prog.bq[prog.var("b")] -= 2.0 * wb * cb * bp
-        prog.c0 += float(wr * (kp @ kp) + wb * (bp @ bp))
+        if (wr > 0 or wb > 0) and self.K_prev is not None:
+            self._gain_quadratic(prog, wr, wb, self.K_prev, self.B_prev)
 
     def _gain_trend_cost(self, prog) -> None:
         """w_t ||(K - K_prev - dK_prev) / K_n||^2 + w_tB ||(B - B_prev - dB_prev) / B_n||^2
-        (w_tB: damping_trend_weight, or w_t):
+        (w_tB: damping_trend_weight, or w_t, each times this tick's per-joint factor):
         the squared second difference of each gain's profile, centred on the previous
         gains moved on by their last change (clipped to the gains' box)."""
         cfg = self.config
@@ -689,19 +694,12 @@ class GainQp:
         wtb = wt if cfg.damping_trend_weight is None else cfg.damping_trend_weight
         if not ((wt > 0 or wtb > 0) and self.K_prev is not None):
             return
-        dk = np.zeros(self.nS) if self.dK_prev is None else self.dK_prev
-        db = np.zeros(self.nS) if self.dB_prev is None else self.dB_prev
-        kc = np.clip(self.K_prev + dk, 0.0, self.k_max_S) / self.k_norm
-        bc = np.clip(self.B_prev + db, 0.0, self.b_max_S) / self.b_norm
+        dk = 0.0 if self.dK_prev is None else self.dK_prev
+        db = 0.0 if self.dB_prev is None else self.dB_prev
         if self._trend_scale is not None:
             wt, wtb = wt * self._trend_scale, wtb * self._trend_scale
-        ck = cfg.k_scale / self.k_norm
-        cb = cfg.b_scale / self.b_norm
-        prog.Q[prog.k_cols, prog.k_cols] += 2.0 * wt * ck * ck
-        prog.Q[prog.b_cols, prog.b_cols] += 2.0 * wtb * cb * cb
-        prog.bq[prog.var("k")] -= 2.0 * wt * ck * kc
-        prog.bq[prog.var("b")] -= 2.0 * wtb * cb * bc
-        prog.c0 += float(np.sum(wt * kc * kc) + np.sum(wtb * bc * bc))
+        self._gain_quadratic(prog, wt, wtb, np.clip(self.K_prev + dk, 0.0, self.k_max_S),
+                             np.clip(self.B_prev + db, 0.0, self.b_max_S))
 
     def _gain_change_cost(self, prog) -> None:
         """w_c sum(|K - K_prev| / K_n + |B - B_prev| / B_n) through the slacks dk, db of

@@ -447,9 +447,9 @@ class AdaptiveGains(GainController):
         if ok:  # K, B >= 0 hold to the solver's tolerance: clip its -1e-10s
             new_kp = np.maximum(solution.K_S, 0.0)
             new_kd = np.maximum(solution.B_S, 0.0)
-            known = np.isfinite(last_kp[sel])
-            dkp[sel] = np.where(known, new_kp - np.where(known, last_kp[sel], 0.0), 0.0)
-            dkd[sel] = np.where(known, new_kd - np.where(known, last_kd[sel], 0.0), 0.0)
+            known = np.isfinite(last_kp[sel])  # (a joint's first tick in S: no change)
+            dkp[sel] = np.where(known, new_kp - last_kp[sel], 0.0)
+            dkd[sel] = np.where(known, new_kd - last_kd[sel], 0.0)
             last_kp[sel] = new_kp
             last_kd[sel] = new_kd
             discrete_state.get_mutable_vector(self._qdd_index).SetFromVector(

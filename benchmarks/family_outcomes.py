@@ -23,6 +23,10 @@ FAMILIES = ("drops", "pushes", "walls", "tables")  # the suite's, first; then th
 def rows(folder: Path, methods: list[str] | None) -> list[str]:
     r = pd.read_parquet(folder / "results.parquet")
     r = r[r["status"] == "ok"]
+    for col in ("gain_K_reversals_per_s_median", "gain_B_reversals_per_s_median",
+                "max_selected_torque_ratio", "qp_failures"):
+        if col not in r:  # a folder without the adaptive method has no gain metrics
+            r = r.assign(**{col: float("nan")})
     out = []
     found = list(r["family"].unique())
     for fam in [f for f in FAMILIES if f in found] + [f for f in found if f not in FAMILIES]:
@@ -43,7 +47,8 @@ def rows(folder: Path, methods: list[str] | None) -> list[str]:
                 f"{g['peak_imu_accel_filtered_norm_mps2'].median():.0f} | "
                 f"{g['peak_imu_accel_z_filtered_after_10ms_mps2'].median():.0f} | "
                 f"{g['max_selected_torque_ratio'].max():.3f} | "
-                f"{int((g['qp_failures'] > 0).sum())} | {drops} |")
+                f"{int((g['qp_failures'] > 0).sum()) if g['qp_failures'].notna().any() else '–'}"
+                f" | {drops} |")
     return out
 
 

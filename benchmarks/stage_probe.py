@@ -41,9 +41,10 @@ def load(path: Path, set_items: list[str]):
     name = scenario_names(path)[0]
     raw = yaml_load(filename=str(path))
     body = raw[name]
-    body.setdefault("base_dir", str(path.resolve().parent))
     apply_parameters(body, parse_set_values(set_items))
-    return load_scenario(data=yaml_dump({name: body}))
+    scenario = load_scenario(data=yaml_dump({name: body}))
+    scenario.base_dir = str(path.resolve().parent)  # relative paths as from the file
+    return scenario
 
 
 def _fmt(a) -> str:

@@ -326,6 +326,19 @@ class ReshapingConfig:
     # it, towards the wall. weight 0: off (docs/tasks.md).
     wall_approach_weight: float = 30.0
     wall_approach_kp: float = 100.0
+    # A hand's arm is also pointed at its BIP: the unit vector from its shoulder to the
+    # hand towards the one from the shoulder to the BIP (tasks.ReachDirectionTask), by
+    # the arm's joints alone. From a hanging arm the hand's position task asks for a
+    # vertical acceleration that the arm gives only with large joint accelerations, so
+    # the hands stay low and touch a wall at the waist (beyond the paper; docs/tasks.md,
+    # "Walls"). reach_surfaces: "walls" (hands heading for a wall) or "all" (every
+    # landing surface). weight 0: off.
+    reach_weight: float = 100.0
+    reach_kp: float = 100.0
+    reach_surfaces: str = "walls"
+    # true: the task also asks for the shoulder-to-hand distance of the BIP (a fourth
+    # row), so the hand heads for the BIP itself rather than along the line to it.
+    reach_distance: bool = False
     wall_normal_z_max: float = 0.5
     # The head's collision spheres decelerate so as to stop head_clearance_safety_distance
     # (m) before such a wall's plane once they are within head_clearance_interaction_

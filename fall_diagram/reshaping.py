@@ -20,6 +20,7 @@ from fall_diagram.tasks import (
     Plane,
     PlaneClearanceDamperTask,
     PostureTask,
+    ReachDirectionTask,
     RelativeDistanceTask,
     SelectedJointsTask,
     SurfacePositionTask,
@@ -115,6 +116,7 @@ class Reshaper:
             for h in HANDS
         }
         self.wall_approach_tasks = {}
+        self.reach_tasks = {}
         for spec in robot.impact_bodies:
             if spec.name not in HANDS:
                 continue
@@ -125,6 +127,12 @@ class Reshaper:
             self.wall_approach_tasks[spec.name] = SelectedJointsTask(
                 to_plane, arm, name=f"{spec.name}_wall_approach",
                 weight=c.wall_approach_weight, kp=c.wall_approach_kp)
+            reach = ReachDirectionTask(robot.frame(spec.name),
+                                       robot.frame(spec.name.replace("hand", "shoulder")),
+                                       distance=c.reach_distance, name=f"{spec.name}_to_bip")
+            self.reach_tasks[spec.name] = SelectedJointsTask(
+                reach, arm, name=f"{spec.name}_reach", weight=c.reach_weight,
+                kp=c.reach_kp)
         head = dict(robot.guard_bodies)["head"].body_frame()
 
         def head_dampers(plane, tag: str) -> list:
@@ -193,6 +201,11 @@ class Reshaper:
                 clearance = self._clearance_task(ctx, hand_plan, s)
                 if clearance is not None:
                     tasks.append(clearance)
+                if self.config.reach_weight > 0 and (
+                        self.config.reach_surfaces == "all" or self._is_wall(hand_plan)):
+                    reach = self.reach_tasks[hand_plan.hand]
+                    reach.inner.set_target_point_W(hand_plan.bip_W)
+                    tasks.append(reach)
                 if self._is_wall(hand_plan):
                     wall = s if wall is None else wall
                     if self.config.wall_approach_weight > 0:

@@ -313,9 +313,11 @@ def validate_scenario(s: Scenario, where: str) -> None:
     yaw = c.reshaping.orientation_max_yaw
     _check(yaw is None or 0.0 <= yaw <= math.pi, where,
            "controller.reshaping.orientation_max_yaw", "must be in [0, pi] rad, or null")
-    for field in ("wall_approach_weight", "wall_approach_kp"):
+    for field in ("wall_approach_weight", "wall_approach_kp", "reach_weight", "reach_kp"):
         _check(getattr(c.reshaping, field) >= 0, where, f"controller.reshaping.{field}",
                "must be >= 0")
+    _check(c.reshaping.reach_surfaces in ("walls", "all"), where,
+           "controller.reshaping.reach_surfaces", "must be 'walls' or 'all'")
     _check(c.reshaping.head_clearance_weight >= 0, where,
            "controller.reshaping.head_clearance_weight", "must be >= 0")
     _check(0.0 <= c.reshaping.head_clearance_safety_distance

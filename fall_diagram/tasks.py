@@ -40,6 +40,7 @@ __all__ = [
     "CapturePointTask",
     "ComTask",
     "PostureTask",
+    "ReachDirectionTask",
     "RelativeDistanceTask",
     "Plane",
     "SurfacePositionTask",
@@ -527,6 +528,84 @@ class SurfacePositionTask(Task):
         J = Rt @ Jp
         return TaskTerm(g=Rt @ (p_W - self.surface.origin_W) - self.target_xy, J=J,
                         Jdot_v=Rt @ a_vp.reshape(3), g_dot=J @ plant.GetVelocities(context))
+
+
+def _unit_vector_kinematics(d, d_dot, d_bias, Jd):
+    """u = d / |d| of a vector whose rate is d_dot = Jd v and whose acceleration is
+    d_ddot = Jd qdd + d_bias: (u, u_dot, Ju, u_bias) with u_dot = Ju v and u_ddot =
+    Ju qdd + u_bias. P = I - u u^T: u_dot = P d_dot / r, u_ddot = P d_ddot / r -
+    2 u_dot (u . d_dot) / r - u (u_dot . d_dot) / r."""
+    r = float(np.linalg.norm(d))
+    u = d / r
+    P = np.eye(3) - np.outer(u, u)
+    u_dot = P @ d_dot / r
+    u_bias = (P @ d_bias - 2.0 * u_dot * float(u @ d_dot) - u * float(u_dot @ d_dot)) / r
+    return u, u_dot, P @ Jd / r, u_bias
+
+
+class ReachDirectionTask(Task):
+    """Point an arm at a world target: the unit vector u from a base point (the shoulder)
+    to a tip point (the hand) towards u*, the unit vector from the base to the target
+    (beyond the paper; docs/tasks.md). g = u* - u (3 rows).
+
+    A rotation of the arm about the shoulder moves u at 1/r per metre of the hand
+    whatever the arm's posture, where the hand's own position has directions the arm
+    moves only slowly (the vertical of a hanging arm). Both unit vectors move with the
+    base point (u* through the base alone), and J, Jdot v are those of u* - u
+    (`_unit_vector_kinematics`).
+    """
+
+    default_name = "reach_direction"
+
+    def __init__(self, tip_frame, base_frame, target_W=(0.0, 0.0, 0.0),
+                 distance: bool = False, **kw):
+        """distance: a fourth row, r - r* (the base-to-tip distance against the
+        base-to-target distance, J = u^T (J_tip - J_base) + u*^T J_base), so that the
+        task asks for the target point itself in the base's spherical coordinates."""
+        super().__init__(**kw)
+        self.tip = _FrameRef(tip_frame)
+        self.base = _FrameRef(base_frame)
+        self.target_W = _vec3(target_W, "target_W")
+        self.distance = bool(distance)
+
+    @property
+    def dim(self) -> int:
+        return 4 if self.distance else 3
+
+    def set_target_point_W(self, point_W) -> None:
+        self.target_W = _vec3(point_W, "point_W")
+
+    def evaluate(self, plant, context) -> TaskTerm:
+        W = plant.world_frame()
+        v = plant.GetVelocities(context)
+        zero = np.zeros(3)
+        p, J, a = [], [], []
+        for ref in (self.tip, self.base):
+            F = ref.get(plant)
+            p.append(F.CalcPoseInWorld(context).translation())
+            J.append(plant.CalcJacobianTranslationalVelocity(context, _kV, F, zero, W, W))
+            a.append(plant.CalcBiasTranslationalAcceleration(
+                context, _kV, F, zero, W, W).reshape(3))
+        arm, to_target = p[0] - p[1], self.target_W - p[1]
+        for what, d in (("its tip and base points coincide", arm),
+                        ("the target is at the base point", to_target)):
+            if float(np.linalg.norm(d)) < 1e-6:
+                raise ValueError(f"task {self.name}: {what}")
+        Ja = J[0] - J[1]
+        arm_dot, to_target_dot = Ja @ v, -J[1] @ v
+        u, u_dot, Ju, u_bias = _unit_vector_kinematics(arm, arm_dot, a[0] - a[1], Ja)
+        s, s_dot, Js, s_bias = _unit_vector_kinematics(to_target, to_target_dot, -a[1],
+                                                       -J[1])
+        term = TaskTerm(g=s - u, J=Js - Ju, Jdot_v=s_bias - u_bias, g_dot=s_dot - u_dot)
+        if not self.distance:
+            return term
+        # r = |arm|: r_dot = u . arm_dot, r_ddot = u . arm_ddot + u_dot . arm_dot
+        Jr = u @ Ja + s @ J[1]
+        r_bias = (u @ (a[0] - a[1]) + u_dot @ arm_dot) - (s @ (-a[1]) + s_dot @ to_target_dot)
+        g_r = float(np.linalg.norm(arm) - np.linalg.norm(to_target))
+        return TaskTerm(g=np.append(term.g, g_r), J=np.vstack([term.J, Jr]),
+                        Jdot_v=np.append(term.Jdot_v, r_bias),
+                        g_dot=np.append(term.g_dot, Jr @ v))
 
 
 class SelectedJointsTask(Task):

@@ -225,9 +225,10 @@ def test_a_sole_retouch_in_a_detected_fall_is_a_support_not_an_impact():
     assert not rule["torso_contact"] and not rule["head_contact"]
 
 
-def _wall_behind(wall_tasks: bool, trunk_in_s: bool = True, landed_contacts: bool = False):
+def _wall_behind(wall_tasks: bool, trunk_in_s: bool = True, landed_contacts: bool = False,
+                 reach: bool = True):
     """A 188 N push to the back-left towards a wall 0.88 m away (fall suite, walls family,
-    sample 2), for 2 s: the hands land at 0.72 s and the run goes on 1.28 s after it."""
+    sample 2), for 2 s: the hands land at 0.71 s and the run goes on 1.29 s after it."""
     from fall_diagram.simulate import run
 
     s = load_scenario(SCENARIOS / "fall_wall.yaml")
@@ -236,6 +237,8 @@ def _wall_behind(wall_tasks: bool, trunk_in_s: bool = True, landed_contacts: boo
     s.pushes[0].force = [-149.594, -113.927, 0.0]
     s.controller.adaptive.select_unchained_at_landing = trunk_in_s
     s.controller.reshaping.landed_contacts = landed_contacts
+    if not reach:
+        s.controller.reshaping.reach_weight = 0.0
     if not wall_tasks:
         s.controller.reshaping.wall_approach_weight = 0.0
         s.controller.reshaping.head_clearance_weight = 0.0
@@ -253,16 +256,20 @@ def test_a_backward_fall_against_a_wall_lands_on_the_hands_not_the_head():
     reproduction.md, "Recovery after the absorption"); with the trunk following the
     pre-impact stage nothing but the hands touches, and so with the trunk in S when the
     pre-impact QP takes the landed hands as contacts (reshaping.landed_contacts, an
-    option): its plan for the legs then has the body carried by the hands on the wall."""
-    on, off = _wall_behind(True), _wall_behind(False, trunk_in_s=False)
+    option): its plan for the legs then has the body carried by the hands on the wall.
+    The two options' runs are without the arms' reach task (reshaping.reach_weight 0, the
+    code they were measured on): with it, in this fall, the torso (trunk following) and
+    the head (landed contacts, at 1.4 m/s) touch the wall 1.0-1.1 s after the landing
+    (docs/tasks.md, "Walls")."""
+    on, off = _wall_behind(True), _wall_behind(False, trunk_in_s=False, reach=False)
     assert on["first_contact_body"] in ("r_hand", "l_hand"), on["guard_contact_times_s"]
     assert on["landing_plan"]["hands"]["r_hand"]["surface"] == "wall/back"
     assert not on["head_contact"]
     assert on["guard_contact_times_s"].get("torso", 9.9) > on["landing_time_s"] + 0.5
     assert on["preimpact_qp_failures"] == 0 and on["qp_failures"] == 0
-    following = _wall_behind(True, trunk_in_s=False)
+    following = _wall_behind(True, trunk_in_s=False, reach=False)
     assert not following["head_contact"] and not following["torso_contact"]
-    landed = _wall_behind(True, landed_contacts=True)
+    landed = _wall_behind(True, landed_contacts=True, reach=False)
     assert landed["first_contact_body"] in ("r_hand", "l_hand")
     assert not landed["head_contact"] and not landed["torso_contact"], \
         landed["guard_contact_times_s"]
@@ -270,6 +277,53 @@ def test_a_backward_fall_against_a_wall_lands_on_the_hands_not_the_head():
     assert off["first_contact_body"] == "head" and off["head_impact_speed_mps"] > 2.0
     # the same post-impact stage (the trunk following the pre-impact stage) for both
     assert following["peak_imu_accel_z_filtered_mps2"] < off["peak_imu_accel_z_filtered_mps2"]
+
+
+def _wall_ahead_left(reach: bool):
+    """A 236 N push 67 degrees to the left of the robot's front towards a wall 0.69 m away
+    (fall suite, walls family, sample 6), for 1.5 s: the hands land at 0.57 s (0.68 s
+    without the reach task) and the run goes on 0.9 s after it."""
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "fall_wall.yaml")
+    s.environment.boxes[0].center = [0.36259, 0.63919, 1.0]
+    s.environment.boxes[0].rpy = [0.0, 0.0, 1.05479]
+    s.pushes[0].force = [91.691, 217.149, 0.0]
+    if not reach:
+        s.controller.reshaping.reach_weight = 0.0
+    return run(s, "adaptive", duration=1.5, record=False)
+
+
+def test_the_arms_reach_for_a_close_wall_before_the_head_meets_it():
+    """The arms' reach task (the default) against none, on a fall diagonally forward onto
+    a close wall. Without it the hands stay low as the body turns towards the wall (the
+    hand-position task's vertical row barely moves a hanging arm), the chest pitches
+    towards the wall, the left hand touches it at 0.68 s and the head 0.09 s later. With
+    it the arms turn towards their BIPs from the detection: the left hand touches 0.1 s
+    earlier, while the body is more upright and the head farther from the wall, and the
+    head touches nothing up to 0.9 s after the landing. The hands still touch low (0.35
+    and 0.44 m from their BIPs against 0.49 and 0.51): in the 0.2 s from the detection
+    to the wall the arms turn by 0.1-0.4 rad."""
+    with_reach, without = _wall_ahead_left(True), _wall_ahead_left(False)
+    on, off = with_reach.metrics, without.metrics
+    assert on["first_contact_body"] in ("r_hand", "l_hand"), on["guard_contact_times_s"]
+    assert off["first_contact_body"] in ("r_hand", "l_hand")
+    assert on["landing_time_s"] < off["landing_time_s"] - 0.05
+    assert not on["head_contact"], on["guard_contact_times_s"]
+    assert off["head_contact"]
+    assert off["guard_contact_times_s"]["head"] < off["landing_time_s"] + 0.2
+    assert on["preimpact_qp_failures"] == 0 and on["qp_failures"] == 0
+    # how: the left arm, on the wall's side, abducts towards it between the detection
+    # and the landing (L_SHOULDER_R +0.27 rad against +0.02 without the task)
+    plant = with_reach.fall.robot.plant
+    i = plant.GetJointByName("L_SHOULDER_R").position_start()
+    moved = []
+    for r in (with_reach, without):
+        t, x = r.logs["t"], r.logs["state"]
+        k0 = int(np.searchsorted(t, r.metrics["detection_time_s"]))
+        k1 = int(np.searchsorted(t, on["landing_time_s"]))
+        moved.append(x[k1, i] - x[k0, i])
+    assert moved[0] > moved[1] + 0.15, moved
 
 
 # Per fall: (scenario, the hand-to-BIP bound of the first hand to touch (m), the torso

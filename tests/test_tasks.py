@@ -15,6 +15,7 @@ from fall_diagram.tasks import (
     JointLimitDamperTask,
     PlaneClearanceDamperTask,
     PostureTask,
+    ReachDirectionTask,
     RelativeDistanceTask,
     Plane,
     SelectedJointsTask,
@@ -130,6 +131,47 @@ def test_relative_distance_fd(hrp4):
                                 "l_knee", [0.0, 0.03, 0.0], _tilted_surface(),
                                 radius1=0.045, radius2=0.05)
     check_task_fd(hrp4, task)
+
+
+def test_reach_direction_fd(hrp4):
+    check_task_fd(hrp4, ReachDirectionTask("r_hand", "r_shoulder", [0.6, -0.3, 1.2]))
+    check_task_fd(hrp4, ReachDirectionTask("l_hand", "l_shoulder", [-0.4, 0.5, 0.3]))
+    check_task_fd(hrp4, ReachDirectionTask("l_hand", "l_shoulder", [-0.4, 0.5, 0.3],
+                                           distance=True))
+
+
+def test_reach_direction_task_raises_a_hanging_arm_to_its_target(hrp4):
+    """The task's closed loop g_ddot = -kp g - kv g_dot (kp 400: a time constant of
+    0.05 s) by the arm's joints alone (least squares, accelerations within 200 rad/s^2),
+    from a hanging arm to a target
+    in front at shoulder height: in 0.3 s the arm points at it and the hand has risen to
+    the shoulder's height."""
+    ctx = hrp4.CreateDefaultContext()
+    q = hrp4.GetPositions(ctx)
+    q[6] = 1.0  # the free base's z
+    for name, value in (("R_ELBOW_P", -0.4), ("R_SHOULDER_R", -0.15)):
+        q[hrp4.GetJointByName(name).position_start()] = value
+    hrp4.SetPositions(ctx, q)
+    hand, shoulder = (hrp4.GetFrameByName(n) for n in ("r_hand", "r_shoulder"))
+    p_s = shoulder.CalcPoseInWorld(ctx).translation()
+    z0 = hand.CalcPoseInWorld(ctx).translation()[2]
+    task = ReachDirectionTask("r_hand", "r_shoulder", p_s + [0.6, 0.0, 0.0], kp=400.0)
+    arm = [hrp4.GetJointByName(n).velocity_start() for n in
+           ("R_SHOULDER_P", "R_SHOULDER_R", "R_SHOULDER_Y", "R_ELBOW_P")]
+    dt = 0.002
+    for _ in range(150):
+        term = task.evaluate(hrp4, ctx)
+        qdd = np.zeros(hrp4.num_velocities())
+        qdd[arm] = np.clip(np.linalg.lstsq(
+            term.J[:, arm], task.desired_acceleration(term) - term.Jdot_v, rcond=None)[0],
+            -200.0, 200.0)
+        v = hrp4.GetVelocities(ctx) + dt * qdd
+        hrp4.SetVelocities(ctx, v)
+        hrp4.SetPositions(ctx, hrp4.GetPositions(ctx) + dt * hrp4.MapVelocityToQDot(ctx, v))
+    p_h = hand.CalcPoseInWorld(ctx).translation()
+    u = (p_h - p_s) / np.linalg.norm(p_h - p_s)
+    assert math.acos(min(1.0, u[0])) < 0.1  # the arm points at the target
+    assert p_h[2] - z0 > 0.4 and abs(p_h[2] - p_s[2]) < 0.1
 
 
 def test_surface_position_fd(hrp4):

@@ -331,8 +331,8 @@ class ReshapingConfig:
     # the arm's joints alone. From a hanging arm the hand's position task asks for a
     # vertical acceleration that the arm gives only with large joint accelerations, so
     # the hands stay low and touch a wall at the waist (beyond the paper; docs/tasks.md,
-    # "Walls"). reach_surfaces: "walls" (hands heading for a wall) or "all" (every
-    # landing surface). weight 0: off.
+    # "Walls"). reach_surfaces: "walls" (hands heading for a wall), "obstacles" (any
+    # surface but the floor) or "all" (every landing surface). weight 0: off.
     reach_weight: float = 100.0
     reach_kp: float = 100.0
     reach_surfaces: str = "walls"
@@ -340,6 +340,16 @@ class ReshapingConfig:
     # row), so the hand heads for the BIP itself rather than along the line to it.
     reach_distance: bool = False
     wall_normal_z_max: float = 0.5
+    # After the landing on a wall (a chain in its post-impact stage while a hand's plan is
+    # a wall; landed_brake_surfaces "all": any landing), the joints still following the
+    # stage (the legs, and the trunk for the methods that do not select it) brake: a task
+    # qdd* = -landed_brake_kv v on every motor (weight landed_brake_weight), and the torso
+    # orientation task ends, its fall being over. Without it the stage goes on turning the
+    # torso and bending the knees of a body that leans on the wall, which slides down or
+    # along it (beyond the paper; docs/tasks.md, "Walls"). weight 0: off.
+    landed_brake_weight: float = 30.0
+    landed_brake_kv: float = 20.0
+    landed_brake_surfaces: str = "walls"
     # The head's collision spheres decelerate so as to stop head_clearance_safety_distance
     # (m) before such a wall's plane once they are within head_clearance_interaction_
     # distance of it and approach it (a soft stopping damper, tasks.

@@ -60,6 +60,10 @@ def torque_references(robot, q: np.ndarray, v: np.ndarray, sol, kp: np.ndarray,
     return q_ref, v_ref
 
 
+# The arms' reach task acts while the BIP is farther than this from the hand's shoulder (m).
+REACH_MIN_DISTANCE = 0.02
+
+
 class Reshaper:
     """Owns the tasks and the PreImpactQp; one `step` per control tick while falling.
 
@@ -98,6 +102,10 @@ class Reshaper:
         posture_by_joint = {robot.model_name(m): q for m, q in zip(robot.motors, q_post)}
         self.posture = PostureTask(posture_by_joint, name="posture",
                                    weight=c.posture_weight, kp=c.posture_kp)
+        # after the landing: qdd* = -kv v on every motor (kp 0, so its target is unused)
+        self.landed_brake = PostureTask(posture_by_joint, name="landed_brake",
+                                        weight=c.landed_brake_weight, kp=0.0,
+                                        kv=c.landed_brake_kv)
         torso = robot.frame("torso")
         self.orientation = VectorOrientationTask(
             torso, [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], name="torso_orientation",
@@ -174,9 +182,10 @@ class Reshaper:
                 return self.robot.model_name(link) + name[len(link):]
         return name
 
-    def tasks_for(self, ctx, d_f: np.ndarray, plan) -> list:
+    def tasks_for(self, ctx, d_f: np.ndarray, plan, landed: bool = False) -> list:
         """Task targets for this tick (IV-C) from the fall direction and the landing plan;
-        ctx: a plant context holding the state."""
+        ctx: a plant context holding the state; landed: a chain is in its post-impact
+        stage (config.landed_brake_*)."""
         R_WT = self.robot.frame("torso").CalcPoseInWorld(ctx).rotation()
         front = self.config.front
         if front is None and plan:
@@ -201,11 +210,16 @@ class Reshaper:
                 clearance = self._clearance_task(ctx, hand_plan, s)
                 if clearance is not None:
                     tasks.append(clearance)
-                if self.config.reach_weight > 0 and (
-                        self.config.reach_surfaces == "all" or self._is_wall(hand_plan)):
+                if self.config.reach_weight > 0 and self._reaches_for(hand_plan):
                     reach = self.reach_tasks[hand_plan.hand]
-                    reach.inner.set_target_point_W(hand_plan.bip_W)
-                    tasks.append(reach)
+                    shoulder = reach.inner.base.get(self.robot.plant).CalcPoseInWorld(
+                        ctx).translation()
+                    # a BIP at the shoulder (its circle meets the surface there) gives the
+                    # arm no direction: the task waits for the next plan
+                    if np.linalg.norm(np.asarray(hand_plan.bip_W) - shoulder) > \
+                            REACH_MIN_DISTANCE:
+                        reach.inner.set_target_point_W(hand_plan.bip_W)
+                        tasks.append(reach)
                 if self._is_wall(hand_plan):
                     wall = s if wall is None else wall
                     if self.config.wall_approach_weight > 0:
@@ -223,6 +237,9 @@ class Reshaper:
                 tasks += self.head_dampers
         if self.config.head_clearance_weight > 0:
             tasks += self.head_floor_dampers
+        if landed and self.config.landed_brake_weight > 0 and (
+                wall is not None or self.config.landed_brake_surfaces == "all"):
+            tasks = [t for t in tasks if t is not self.orientation] + [self.landed_brake]
         return tasks
 
     def _is_wall(self, hand_plan) -> bool:
@@ -231,12 +248,27 @@ class Reshaper:
         n = self._surface_normal(hand_plan)
         return abs(n[2]) < self.config.wall_normal_z_max
 
+    def _reaches_for(self, hand_plan) -> bool:
+        """Whether the arms' reach task drives this hand (config.reach_surfaces)."""
+        which = self.config.reach_surfaces
+        if which == "all":
+            return True
+        if which == "obstacles":
+            return not self._is_floor(hand_plan)
+        return self._is_wall(hand_plan)
+
+    def _is_floor(self, hand_plan) -> bool:
+        """Whether a hand's landing surface is the floor (or a surface at its height)."""
+        surface = self.surfaces[hand_plan.surface_index]
+        n = np.asarray(surface.normal_W, dtype=float)
+        return float(n @ (surface.vertices_W[0] - np.array([0, 0, self.floor_height]))) \
+            <= 0.01 and abs(n[2]) > 0.9
+
     def _clearance_task(self, ctx, hand_plan, s):
         """The hand's clearance task while it is not yet over its raised surface."""
         surface = self.surfaces[hand_plan.surface_index]
         n = np.asarray(surface.normal_W, dtype=float)
-        if float(n @ (surface.vertices_W[0] - np.array([0, 0, self.floor_height]))) <= 0.01 \
-                and abs(n[2]) > 0.9:
+        if self._is_floor(hand_plan):
             return None  # the floor (or a surface at its height): nothing to clear
         p = self.robot.frame(hand_plan.hand).CalcPoseInWorld(ctx).translation()
         d = p - closest_point(surface, p)
@@ -286,7 +318,7 @@ class Reshaper:
         QP's torque limits instead of saturating on a reference one period ahead."""
         robot = self.robot
         ctx = kinematics.context
-        tasks = self.tasks_for(ctx, d_f, plan)
+        tasks = self.tasks_for(ctx, d_f, plan, landed=len(released_motors) > 0)
         points = self.touching_points(ctx, soles_touching)
         if self.config.landed_contacts and len(landed_touching):
             points = points + self.touching_landed_points(ctx, list(landed_touching))

@@ -316,8 +316,13 @@ def validate_scenario(s: Scenario, where: str) -> None:
     for field in ("wall_approach_weight", "wall_approach_kp", "reach_weight", "reach_kp"):
         _check(getattr(c.reshaping, field) >= 0, where, f"controller.reshaping.{field}",
                "must be >= 0")
-    _check(c.reshaping.reach_surfaces in ("walls", "all"), where,
-           "controller.reshaping.reach_surfaces", "must be 'walls' or 'all'")
+    for field in ("landed_brake_weight", "landed_brake_kv"):
+        _check(getattr(c.reshaping, field) >= 0, where, f"controller.reshaping.{field}",
+               "must be >= 0")
+    _check(c.reshaping.landed_brake_surfaces in ("walls", "all"), where,
+           "controller.reshaping.landed_brake_surfaces", "must be 'walls' or 'all'")
+    _check(c.reshaping.reach_surfaces in ("walls", "obstacles", "all"), where,
+           "controller.reshaping.reach_surfaces", "must be 'walls', 'obstacles' or 'all'")
     _check(c.reshaping.head_clearance_weight >= 0, where,
            "controller.reshaping.head_clearance_weight", "must be >= 0")
     _check(0.0 <= c.reshaping.head_clearance_safety_distance

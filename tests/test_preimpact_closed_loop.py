@@ -226,7 +226,7 @@ def test_a_sole_retouch_in_a_detected_fall_is_a_support_not_an_impact():
 
 
 def _wall_behind(wall_tasks: bool, trunk_in_s: bool = True, landed_contacts: bool = False,
-                 reach: bool = True):
+                 reach: bool = True, brake: bool = True, duration: float = 2.0):
     """A 188 N push to the back-left towards a wall 0.88 m away (fall suite, walls family,
     sample 2), for 2 s: the hands land at 0.71 s and the run goes on 1.29 s after it."""
     from fall_diagram.simulate import run
@@ -239,10 +239,12 @@ def _wall_behind(wall_tasks: bool, trunk_in_s: bool = True, landed_contacts: boo
     s.controller.reshaping.landed_contacts = landed_contacts
     if not reach:
         s.controller.reshaping.reach_weight = 0.0
+    if not brake:
+        s.controller.reshaping.landed_brake_weight = 0.0
     if not wall_tasks:
         s.controller.reshaping.wall_approach_weight = 0.0
         s.controller.reshaping.head_clearance_weight = 0.0
-    return run(s, "adaptive", duration=2.0, record=False).metrics
+    return run(s, "adaptive", duration=duration, record=False).metrics
 
 
 def test_a_backward_fall_against_a_wall_lands_on_the_hands_not_the_head():
@@ -257,19 +259,24 @@ def test_a_backward_fall_against_a_wall_lands_on_the_hands_not_the_head():
     pre-impact stage nothing but the hands touches, and so with the trunk in S when the
     pre-impact QP takes the landed hands as contacts (reshaping.landed_contacts, an
     option): its plan for the legs then has the body carried by the hands on the wall.
-    The two options' runs are without the arms' reach task (reshaping.reach_weight 0, the
-    code they were measured on): with it, in this fall, the torso (trunk following) and
-    the head (landed contacts, at 1.4 m/s) touch the wall 1.0-1.1 s after the landing
-    (docs/tasks.md, "Walls")."""
-    on, off = _wall_behind(True), _wall_behind(False, trunk_in_s=False, reach=False)
+    The two options' runs are without the arms' reach task and the landed brake
+    (reshaping.reach_weight and landed_brake_weight 0, the code they were measured on).
+    The default run goes on 2.3 s after the landing: without the landed brake its body
+    turns off the hands on the wall and the head hits the floor at 2.5 s, with it the
+    head touches nothing (docs/tasks.md, "Walls")."""
+    on = _wall_behind(True, duration=3.0)
+    off = _wall_behind(False, trunk_in_s=False, reach=False, brake=False)
+    unbraked = _wall_behind(True, brake=False, duration=3.0)
+    assert unbraked["first_contact_body"] in ("r_hand", "l_hand")
+    assert 2.0 < unbraked["guard_contact_times_s"]["head"] < 3.0, unbraked["guard_contact_times_s"]
     assert on["first_contact_body"] in ("r_hand", "l_hand"), on["guard_contact_times_s"]
     assert on["landing_plan"]["hands"]["r_hand"]["surface"] == "wall/back"
     assert not on["head_contact"]
     assert on["guard_contact_times_s"].get("torso", 9.9) > on["landing_time_s"] + 0.5
     assert on["preimpact_qp_failures"] == 0 and on["qp_failures"] == 0
-    following = _wall_behind(True, trunk_in_s=False, reach=False)
+    following = _wall_behind(True, trunk_in_s=False, reach=False, brake=False)
     assert not following["head_contact"] and not following["torso_contact"]
-    landed = _wall_behind(True, landed_contacts=True, reach=False)
+    landed = _wall_behind(True, landed_contacts=True, reach=False, brake=False)
     assert landed["first_contact_body"] in ("r_hand", "l_hand")
     assert not landed["head_contact"] and not landed["torso_contact"], \
         landed["guard_contact_times_s"]

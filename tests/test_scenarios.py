@@ -131,6 +131,8 @@ def test_adaptive_settings_are_checked(tmp_path, controller, expected):
     ("{wall_approach_weight: -1.0}", "controller.reshaping.wall_approach_weight"),
     ("{reach_kp: -1.0}", "controller.reshaping.reach_kp"),
     ("{reach_surfaces: wall}", "controller.reshaping.reach_surfaces"),
+    ("{landed_brake_kv: -1.0}", "controller.reshaping.landed_brake_kv"),
+    ("{landed_brake_surfaces: floor}", "controller.reshaping.landed_brake_surfaces"),
     ("{wall_normal_z_max: 0.0}", "controller.reshaping.wall_normal_z_max"),
     ("{head_clearance_safety_distance: 0.5}", "controller.reshaping.head_clearance_safety"),
     ("{landing_search_period: null, landing_plan_fixed_at_landing: true}",

@@ -60,10 +60,6 @@ def torque_references(robot, q: np.ndarray, v: np.ndarray, sol, kp: np.ndarray,
     return q_ref, v_ref
 
 
-# The arms' reach task acts while the BIP is farther than this from the hand's shoulder (m).
-REACH_MIN_DISTANCE = 0.02
-
-
 class Reshaper:
     """Owns the tasks and the PreImpactQp; one `step` per control tick while falling.
 
@@ -212,14 +208,11 @@ class Reshaper:
                     tasks.append(clearance)
                 if self.config.reach_weight > 0 and self._reaches_for(hand_plan):
                     reach = self.reach_tasks[hand_plan.hand]
-                    shoulder = reach.inner.base.get(self.robot.plant).CalcPoseInWorld(
-                        ctx).translation()
-                    # a BIP at the shoulder (its circle meets the surface there) gives the
-                    # arm no direction: the task waits for the next plan
-                    if np.linalg.norm(np.asarray(hand_plan.bip_W) - shoulder) > \
-                            REACH_MIN_DISTANCE:
-                        reach.inner.set_target_point_W(hand_plan.bip_W)
-                        tasks.append(reach)
+                    # it goes on after the hand's own impact; there the search's BIP
+                    # follows the shoulder to the wall and the direction degenerates
+                    # (docs/tasks.md, "Walls": measured, left as it is)
+                    reach.inner.set_target_point_W(hand_plan.bip_W)
+                    tasks.append(reach)
                 if self._is_wall(hand_plan):
                     wall = s if wall is None else wall
                     if self.config.wall_approach_weight > 0:

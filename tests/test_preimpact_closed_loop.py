@@ -525,3 +525,27 @@ def test_after_the_landing_the_trunk_holds_its_posture_and_stays_off_its_stops()
     assert np.ptp(chest) > 0.02, np.ptp(chest)
     if "daqp" in available_solvers():
         assert any(j == "CHEST_P" for j, _ in arrivals), arrivals
+
+
+@pytest.mark.parametrize("which, expected", [
+    ("walls", {"floor": False, "top": False, "back": True}),
+    ("obstacles", {"floor": False, "top": True, "back": True}),
+    ("all", {"floor": True, "top": True, "back": True}),
+])
+def test_reach_surfaces_choose_the_hands_the_reach_task_drives(which, expected):
+    """reshaping.reach_surfaces against the diagram's own surfaces: the floor, a box's top
+    (a table's) and a box's vertical face (a wall's), each as a hand's planned surface."""
+    from fall_diagram.diagram import MakeFallDiagram
+    from fall_diagram.landing import HandLandingPlan
+
+    s = load_scenario(SCENARIOS / "fall_wall.yaml")
+    s.environment.boxes[0].landing_faces = ["top", "back"]
+    s.controller.reshaping.reach_surfaces = which
+    reshaper = MakeFallDiagram(s, method="adaptive").preimpact.reshaper
+    got = {}
+    for i, surface in enumerate(reshaper.surfaces):
+        plan = HandLandingPlan("r_hand", i, surface.name, np.zeros(3), np.zeros(3), True,
+                               True, 0.0)
+        kind = "floor" if reshaper._is_floor(plan) else surface.name.split("/")[-1]
+        got[kind] = reshaper._reaches_for(plan)
+    assert got == expected

@@ -45,8 +45,6 @@ def main() -> None:
         metrics = json.loads((run / "metrics.json").read_text())
         landing = metrics.get("landing_time_s") or float("inf")
         t, x, t_plan, plans = log["t"], log["state"], log["t_landing"], log["landing"]
-        if plans.shape[0] != len(t_plan):
-            plans = plans.T
         before = whole = float("inf")
         closest = None
         for tk, row in zip(t_plan, plans):

@@ -336,9 +336,6 @@ class ReshapingConfig:
     reach_weight: float = 100.0
     reach_kp: float = 100.0
     reach_surfaces: str = "walls"
-    # true: the task also asks for the shoulder-to-hand distance of the BIP (a fourth
-    # row), so the hand heads for the BIP itself rather than along the line to it.
-    reach_distance: bool = False
     wall_normal_z_max: float = 0.5
     # After the landing on a wall (a chain in its post-impact stage while a hand's plan is
     # a wall; landed_brake_surfaces "all": any landing), the joints still following the

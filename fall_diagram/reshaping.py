@@ -133,7 +133,7 @@ class Reshaper:
                 weight=c.wall_approach_weight, kp=c.wall_approach_kp)
             reach = ReachDirectionTask(robot.frame(spec.name),
                                        robot.frame(spec.name.replace("hand", "shoulder")),
-                                       distance=c.reach_distance, name=f"{spec.name}_to_bip")
+                                       name=f"{spec.name}_to_bip")
             self.reach_tasks[spec.name] = SelectedJointsTask(
                 reach, arm, name=f"{spec.name}_reach", weight=c.reach_weight,
                 kp=c.reach_kp)

@@ -557,20 +557,15 @@ class ReachDirectionTask(Task):
 
     default_name = "reach_direction"
 
-    def __init__(self, tip_frame, base_frame, target_W=(0.0, 0.0, 0.0),
-                 distance: bool = False, **kw):
-        """distance: a fourth row, r - r* (the base-to-tip distance against the
-        base-to-target distance, J = u^T (J_tip - J_base) + u*^T J_base), so that the
-        task asks for the target point itself in the base's spherical coordinates."""
+    def __init__(self, tip_frame, base_frame, target_W=(0.0, 0.0, 0.0), **kw):
         super().__init__(**kw)
         self.tip = _FrameRef(tip_frame)
         self.base = _FrameRef(base_frame)
         self.target_W = _vec3(target_W, "target_W")
-        self.distance = bool(distance)
 
     @property
     def dim(self) -> int:
-        return 4 if self.distance else 3
+        return 3
 
     def set_target_point_W(self, point_W) -> None:
         self.target_W = _vec3(point_W, "point_W")
@@ -592,20 +587,9 @@ class ReachDirectionTask(Task):
             if float(np.linalg.norm(d)) < 1e-6:
                 raise ValueError(f"task {self.name}: {what}")
         Ja = J[0] - J[1]
-        arm_dot, to_target_dot = Ja @ v, -J[1] @ v
-        u, u_dot, Ju, u_bias = _unit_vector_kinematics(arm, arm_dot, a[0] - a[1], Ja)
-        s, s_dot, Js, s_bias = _unit_vector_kinematics(to_target, to_target_dot, -a[1],
-                                                       -J[1])
-        term = TaskTerm(g=s - u, J=Js - Ju, Jdot_v=s_bias - u_bias, g_dot=s_dot - u_dot)
-        if not self.distance:
-            return term
-        # r = |arm|: r_dot = u . arm_dot, r_ddot = u . arm_ddot + u_dot . arm_dot
-        Jr = u @ Ja + s @ J[1]
-        r_bias = (u @ (a[0] - a[1]) + u_dot @ arm_dot) - (s @ (-a[1]) + s_dot @ to_target_dot)
-        g_r = float(np.linalg.norm(arm) - np.linalg.norm(to_target))
-        return TaskTerm(g=np.append(term.g, g_r), J=np.vstack([term.J, Jr]),
-                        Jdot_v=np.append(term.Jdot_v, r_bias),
-                        g_dot=np.append(term.g_dot, Jr @ v))
+        u, u_dot, Ju, u_bias = _unit_vector_kinematics(arm, Ja @ v, a[0] - a[1], Ja)
+        s, s_dot, Js, s_bias = _unit_vector_kinematics(to_target, -J[1] @ v, -a[1], -J[1])
+        return TaskTerm(g=s - u, J=Js - Ju, Jdot_v=s_bias - u_bias, g_dot=s_dot - u_dot)
 
 
 class SelectedJointsTask(Task):

@@ -228,7 +228,7 @@ def test_a_sole_retouch_in_a_detected_fall_is_a_support_not_an_impact():
 def _wall_behind(wall_tasks: bool, trunk_in_s: bool = True, landed_contacts: bool = False,
                  reach: bool = True, brake: bool = True, duration: float = 2.0):
     """A 188 N push to the back-left towards a wall 0.88 m away (fall suite, walls family,
-    sample 2), for 2 s: the hands land at 0.71 s and the run goes on 1.29 s after it."""
+    sample 2), for `duration` s: the hands land at 0.71 s."""
     from fall_diagram.simulate import run
 
     s = load_scenario(SCENARIOS / "fall_wall.yaml")

@@ -136,16 +136,13 @@ def test_relative_distance_fd(hrp4):
 def test_reach_direction_fd(hrp4):
     check_task_fd(hrp4, ReachDirectionTask("r_hand", "r_shoulder", [0.6, -0.3, 1.2]))
     check_task_fd(hrp4, ReachDirectionTask("l_hand", "l_shoulder", [-0.4, 0.5, 0.3]))
-    check_task_fd(hrp4, ReachDirectionTask("l_hand", "l_shoulder", [-0.4, 0.5, 0.3],
-                                           distance=True))
 
 
 def test_reach_direction_task_raises_a_hanging_arm_to_its_target(hrp4):
     """The task's closed loop g_ddot = -kp g - kv g_dot (kp 400: a time constant of
     0.05 s) by the arm's joints alone (least squares, accelerations within 200 rad/s^2),
-    from a hanging arm to a target
-    in front at shoulder height: in 0.3 s the arm points at it and the hand has risen to
-    the shoulder's height."""
+    from a hanging arm to a target in front at shoulder height: in 0.3 s the arm points
+    at it and the hand has risen to the shoulder's height."""
     ctx = hrp4.CreateDefaultContext()
     q = hrp4.GetPositions(ctx)
     q[6] = 1.0  # the free base's z

@@ -331,11 +331,14 @@ class ReshapingConfig:
     # the arm's joints alone. From a hanging arm the hand's position task asks for a
     # vertical acceleration that the arm gives only with large joint accelerations, so
     # the hands stay low and touch a wall at the waist (beyond the paper; docs/tasks.md,
-    # "Walls"). reach_surfaces: "walls" (hands heading for a wall), "obstacles" (any
-    # surface but the floor) or "all" (every landing surface). weight 0: off.
+    # "Walls"). reach_surfaces: "walls" (hands heading for a wall), "behind" (a wall, or
+    # a raised surface whose BIP is behind the torso's frontal plane through the hand's
+    # shoulder: a backward fall onto a table, where the hanging arm has to swing back
+    # past the pelvis), "obstacles" (any surface but the floor) or "all" (every landing
+    # surface). weight 0: off.
     reach_weight: float = 100.0
     reach_kp: float = 100.0
-    reach_surfaces: str = "walls"
+    reach_surfaces: str = "behind"
     wall_normal_z_max: float = 0.5
     # After the landing on a wall (a chain in its post-impact stage while a hand's plan is
     # a wall; landed_brake_surfaces "all": any landing), the joints still following the

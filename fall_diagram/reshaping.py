@@ -206,7 +206,7 @@ class Reshaper:
                 clearance = self._clearance_task(ctx, hand_plan, s)
                 if clearance is not None:
                     tasks.append(clearance)
-                if self.config.reach_weight > 0 and self._reaches_for(hand_plan):
+                if self.config.reach_weight > 0 and self._reaches_for(hand_plan, ctx, R_WT):
                     reach = self.reach_tasks[hand_plan.hand]
                     # it goes on after the hand's own impact; there the search's BIP
                     # follows the shoulder to the wall and the direction degenerates
@@ -241,14 +241,24 @@ class Reshaper:
         n = self._surface_normal(hand_plan)
         return abs(n[2]) < self.config.wall_normal_z_max
 
-    def _reaches_for(self, hand_plan) -> bool:
-        """Whether the arms' reach task drives this hand (config.reach_surfaces)."""
+    def _reaches_for(self, hand_plan, ctx, R_WT: np.ndarray) -> bool:
+        """Whether the arms' reach task drives this hand (config.reach_surfaces); R_WT:
+        the torso's orientation now."""
         which = self.config.reach_surfaces
         if which == "all":
             return True
         if which == "obstacles":
             return not self._is_floor(hand_plan)
-        return self._is_wall(hand_plan)
+        if self._is_wall(hand_plan):
+            return True
+        if which != "behind" or self._is_floor(hand_plan):
+            return False
+        # a raised surface behind the back: the BIP on the far side of the torso's
+        # frontal plane through the hand's shoulder, where the arm has to swing back
+        shoulder = self.robot.frame(hand_plan.hand.replace("hand", "shoulder"))
+        p_S = shoulder.CalcPoseInWorld(ctx).translation()
+        forward = R_WT.matrix()[:, 0]
+        return float(forward @ (np.asarray(hand_plan.bip_W, dtype=float) - p_S)) < 0.0
 
     def _is_floor(self, hand_plan) -> bool:
         """Whether a hand's landing surface is the floor (or a surface at its height)."""

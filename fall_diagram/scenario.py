@@ -321,8 +321,9 @@ def validate_scenario(s: Scenario, where: str) -> None:
                "must be >= 0")
     _check(c.reshaping.landed_brake_surfaces in ("walls", "all"), where,
            "controller.reshaping.landed_brake_surfaces", "must be 'walls' or 'all'")
-    _check(c.reshaping.reach_surfaces in ("walls", "obstacles", "all"), where,
-           "controller.reshaping.reach_surfaces", "must be 'walls', 'obstacles' or 'all'")
+    _check(c.reshaping.reach_surfaces in ("walls", "behind", "obstacles", "all"), where,
+           "controller.reshaping.reach_surfaces",
+           "must be 'walls', 'behind', 'obstacles' or 'all'")
     _check(c.reshaping.head_clearance_weight >= 0, where,
            "controller.reshaping.head_clearance_weight", "must be >= 0")
     _check(0.0 <= c.reshaping.head_clearance_safety_distance

@@ -196,6 +196,49 @@ def test_table_fall_lands_the_hands_on_the_table_top():
         assert p[2] > top  # the pad's centre above the top: it rests on it
 
 
+def _joint_moved(runs, joint: str, until: float) -> list:
+    """Per run, how far `joint` moved from the run's fall detection to time `until`."""
+    moved = []
+    for r in runs:
+        i = r.fall.robot.plant.GetJointByName(joint).position_start()
+        t, x = r.logs["t"], r.logs["state"]
+        k0 = int(np.searchsorted(t, r.metrics["detection_time_s"]))
+        k1 = int(np.searchsorted(t, until))
+        moved.append(x[k1, i] - x[k0, i])
+    return moved
+
+
+def _table_behind(reach_surfaces: str, duration=None):
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "fall_table_behind.yaml")
+    s.controller.reshaping.reach_surfaces = reach_surfaces
+    return run(s, "adaptive", duration=duration, record=False)
+
+
+def test_a_backward_fall_onto_a_table_meets_it_with_the_hands_before_the_pelvis():
+    """A 200 N backward push towards a table whose top is at the pelvis' height, 0.4 m
+    behind. With the arms' reach on a surface behind the back (the default, "behind")
+    the shoulders swing back from the detection and a hand meets the table first, the
+    pelvis 30 ms later; with the reach on walls only the shoulders start 50 ms later and
+    the pelvis meets the table's edge 0.17 s before the hands. Either way the shoulder
+    pitch runs at its velocity limit (2.96 rad/s) for most of the 0.22 s from the
+    detection to the table, so the hands meet its near face, not its top: what is left
+    to gain is in the time, not in the task (docs/tasks.md, "Walls"). The default runs
+    the whole scenario (2.4 s after the landing)."""
+    on_run, off_run = _table_behind("behind"), _table_behind("walls", duration=1.0)
+    on, off = on_run.metrics, off_run.metrics
+    assert on["first_contact_body"] in ("r_hand", "l_hand"), on["guard_contact_times_s"]
+    assert on["guard_contact_times_s"]["pelvis"] > on["landing_time_s"]
+    assert off["first_contact_body"] == "pelvis", off["guard_contact_times_s"]
+    assert not on["head_contact"], on["guard_contact_times_s"]
+    assert on["preimpact_qp_failures"] == 0 and on["qp_failures"] == 0
+    assert on["max_selected_torque_ratio"] <= 1.05
+    # how: the shoulder pitch swings the arm back (positive) further by the landing
+    moved = _joint_moved((on_run, off_run), "L_SHOULDER_P", on["landing_time_s"])
+    assert moved[0] > moved[1] + 0.07, moved
+
+
 def _diagonal_push(soles_support: bool):
     """A 200 N push towards the front-left (45 degrees): the right foot lifts and re-touches
     the floor 0.4 s before the hands land (fall suite, pushes family)."""
@@ -322,14 +365,7 @@ def test_the_arms_reach_for_a_close_wall_before_the_head_meets_it():
     assert on["preimpact_qp_failures"] == 0 and on["qp_failures"] == 0
     # how: the left arm, on the wall's side, abducts towards it between the detection
     # and the landing (L_SHOULDER_R +0.27 rad against +0.02 without the task)
-    plant = with_reach.fall.robot.plant
-    i = plant.GetJointByName("L_SHOULDER_R").position_start()
-    moved = []
-    for r in (with_reach, without):
-        t, x = r.logs["t"], r.logs["state"]
-        k0 = int(np.searchsorted(t, r.metrics["detection_time_s"]))
-        k1 = int(np.searchsorted(t, on["landing_time_s"]))
-        moved.append(x[k1, i] - x[k0, i])
+    moved = _joint_moved((with_reach, without), "L_SHOULDER_R", on["landing_time_s"])
     assert moved[0] > moved[1] + 0.15, moved
 
 
@@ -529,23 +565,36 @@ def test_after_the_landing_the_trunk_holds_its_posture_and_stays_off_its_stops()
 
 @pytest.mark.parametrize("which, expected", [
     ("walls", {"floor": False, "top": False, "back": True}),
+    ("behind", {"floor": False, "top": False, "back": True}),
     ("obstacles", {"floor": False, "top": True, "back": True}),
     ("all", {"floor": True, "top": True, "back": True}),
 ])
 def test_reach_surfaces_choose_the_hands_the_reach_task_drives(which, expected):
     """reshaping.reach_surfaces against the diagram's own surfaces: the floor, a box's top
-    (a table's) and a box's vertical face (a wall's), each as a hand's planned surface."""
+    (a table's) and a box's vertical face (a wall's), each as a hand's planned surface,
+    with its BIP ahead of the standing robot; "behind" adds the top when the BIP is
+    behind the torso's frontal plane (a backward fall onto a table), not the floor."""
     from fall_diagram.diagram import MakeFallDiagram
     from fall_diagram.landing import HandLandingPlan
 
     s = load_scenario(SCENARIOS / "fall_wall.yaml")
     s.environment.boxes[0].landing_faces = ["top", "back"]
     s.controller.reshaping.reach_surfaces = which
-    reshaper = MakeFallDiagram(s, method="adaptive").preimpact.reshaper
-    got = {}
+    fd = MakeFallDiagram(s, method="adaptive")
+    reshaper = fd.preimpact.reshaper
+    plant = reshaper.robot.plant
+    ctx = plant.GetMyContextFromRoot(fd.diagram.CreateDefaultContext())
+    R_WT = reshaper.robot.frame("torso").CalcPoseInWorld(ctx).rotation()
+    got, behind = {}, {}
     for i, surface in enumerate(reshaper.surfaces):
-        plan = HandLandingPlan("r_hand", i, surface.name, np.zeros(3), np.zeros(3), True,
-                               True, 0.0)
-        kind = "floor" if reshaper._is_floor(plan) else surface.name.split("/")[-1]
-        got[kind] = reshaper._reaches_for(plan)
+        kind = None
+        for side, x in (("ahead", 1.0), ("behind", -1.0)):
+            bip = np.array([x, 0.0, 0.8])
+            plan = HandLandingPlan("r_hand", i, surface.name, bip, bip, True, True, 0.0)
+            kind = "floor" if reshaper._is_floor(plan) else surface.name.split("/")[-1]
+            (got if side == "ahead" else behind)[kind] = reshaper._reaches_for(plan, ctx, R_WT)
     assert got == expected
+    if which == "behind":
+        assert behind == {"floor": False, "top": True, "back": True}
+    else:
+        assert behind == expected

@@ -347,6 +347,12 @@ class ReshapingConfig:
     # orientation task ends, its fall being over. Without it the stage goes on turning the
     # torso and bending the knees of a body that leans on the wall, which slides down or
     # along it (beyond the paper; docs/tasks.md, "Walls"). weight 0: off.
+    # A hand's landing tasks (its position, clearance, reach and wall approach, and the
+    # hands' relative distance) end once its chain is in its post-impact stage: the hand
+    # is on its surface and its arm follows the gain QP or its frozen posture, so the QP
+    # could move it only through the legs and trunk (beyond the paper; docs/tasks.md,
+    # "Walls"). false: they go on, their BIP following the shoulder.
+    end_hand_tasks_at_landing: bool = False
     landed_brake_weight: float = 30.0
     landed_brake_kv: float = 20.0
     landed_brake_surfaces: str = "walls"

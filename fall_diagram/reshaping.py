@@ -121,6 +121,9 @@ class Reshaper:
         }
         self.wall_approach_tasks = {}
         self.reach_tasks = {}
+        # hand -> the motors of its impact chain (a hand has landed once they are released)
+        self.hand_motors = {spec.name: {robot.motor(m) for m in spec.motors}
+                            for spec in robot.impact_bodies if spec.name in HANDS}
         for spec in robot.impact_bodies:
             if spec.name not in HANDS:
                 continue
@@ -178,10 +181,13 @@ class Reshaper:
                 return self.robot.model_name(link) + name[len(link):]
         return name
 
-    def tasks_for(self, ctx, d_f: np.ndarray, plan, landed: bool = False) -> list:
+    def tasks_for(self, ctx, d_f: np.ndarray, plan, landed: bool = False,
+                  landed_hands=()) -> list:
         """Task targets for this tick (IV-C) from the fall direction and the landing plan;
         ctx: a plant context holding the state; landed: a chain is in its post-impact
-        stage (config.landed_brake_*)."""
+        stage (config.landed_brake_*); landed_hands: the hands whose chains are (their
+        landing tasks end there with config.end_hand_tasks_at_landing)."""
+        ended = set(landed_hands) if self.config.end_hand_tasks_at_landing else set()
         R_WT = self.robot.frame("torso").CalcPoseInWorld(ctx).rotation()
         front = self.config.front
         if front is None and plan:
@@ -198,6 +204,12 @@ class Reshaper:
                 if not hand_plan.found:
                     continue
                 s = Plane.from_point_normal(hand_plan.bip_W, self._surface_normal(hand_plan))
+                if hand_plan.hand in ended:
+                    # landed: the hand is on its surface, its chain in the post-impact
+                    # stage; the QP could move it only by moving the legs and trunk
+                    if self._is_wall(hand_plan):
+                        wall = s if wall is None else wall
+                    continue
                 task = self.hand_tasks[hand_plan.hand]
                 task.set_target(surface=s)
                 task.set_target_point_W(hand_plan.bip_W)
@@ -220,7 +232,7 @@ class Reshaper:
                         approach.inner.set_surfaces(s, s)
                         approach.inner.p2_B = np.asarray(hand_plan.bip_W, dtype=float)
                         tasks.append(approach)
-            if len(surfaces) == 2:
+            if len(surfaces) == 2:  # both hands still on their way
                 self.distance.set_surfaces(surfaces["r_hand"], surfaces["l_hand"])
                 tasks.append(self.distance)
             if wall is not None and self.config.head_clearance_weight > 0:
@@ -321,7 +333,11 @@ class Reshaper:
         QP's torque limits instead of saturating on a reference one period ahead."""
         robot = self.robot
         ctx = kinematics.context
-        tasks = self.tasks_for(ctx, d_f, plan, landed=len(released_motors) > 0)
+        released_set = {int(m) for m in released_motors}
+        landed_hands = [h for h, motors in self.hand_motors.items()
+                        if motors and motors <= released_set]
+        tasks = self.tasks_for(ctx, d_f, plan, landed=len(released_motors) > 0,
+                               landed_hands=landed_hands)
         points = self.touching_points(ctx, soles_touching)
         if self.config.landed_contacts and len(landed_touching):
             points = points + self.touching_landed_points(ctx, list(landed_touching))

@@ -317,14 +317,16 @@ def test_sweep_set_and_methods_change_every_family():
 
 def test_preimpact_table_counts_first_contacts_and_relaxed_ticks():
     """The report's pre-impact table from rows with known values: runs without a
-    pre-impact stage are left out, the BIP distance is the nearer hand's, the torso error
+    pre-impact stage are left out, the BIP distance is the median over every hand that
+    touched (0.10, 0.30, 0.60 here: 0.30; the nearer hand's would give 0.35; the hand that
+    did not touch is left out), the torso error
     counts only the falls whose target is within reach, relaxed ticks are summed."""
     from fall_diagram.campaign.report import preimpact_table
 
     rows = [
         dict(first_contact_body="r_hand", head_contact=False, bip_r=0.10, bip_l=0.30,
              beyond=0.0, err=0.2, relaxed=1, ticks=100, relaxed_l=0, ticks_l=20),
-        dict(first_contact_body="torso", head_contact=True, bip_r=None, bip_l=0.50,
+        dict(first_contact_body="torso", head_contact=True, bip_r=None, bip_l=0.60,
              beyond=0.3, err=1.0, relaxed=9, ticks=100, relaxed_l=1, ticks_l=30),
         dict(first_contact_body="l_hand", head_contact=False, bip_r=0.20, bip_l=0.05,
              beyond=0.0, err=0.4, relaxed=0, ticks=0, relaxed_l=0, ticks_l=0),  # no stage

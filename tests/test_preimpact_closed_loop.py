@@ -598,3 +598,44 @@ def test_reach_surfaces_choose_the_hands_the_reach_task_drives(which, expected):
         assert behind == {"floor": False, "top": True, "back": True}
     else:
         assert behind == expected
+
+
+@pytest.mark.parametrize("end_at_landing", [False, True])
+def test_a_landed_hands_tasks_end_with_end_hand_tasks_at_landing(end_at_landing):
+    """reshaping.end_hand_tasks_at_landing: once the right hand's chain is released (its
+    motors in the post-impact stage), its position, reach and wall-approach tasks and the
+    hands' relative distance leave the pre-impact QP's task list; the left hand's stay,
+    and the wall still brings the head's dampers and the landed brake. Off: the list is
+    the one before the landing plus the brake."""
+    from fall_diagram.diagram import MakeFallDiagram
+    from fall_diagram.landing import HandLandingPlan, LandingPlan
+
+    s = load_scenario(SCENARIOS / "fall_wall.yaml")
+    s.controller.reshaping.end_hand_tasks_at_landing = end_at_landing
+    fd = MakeFallDiagram(s, method="adaptive")
+    reshaper = fd.preimpact.reshaper
+    ctx = reshaper.robot.plant.GetMyContextFromRoot(fd.diagram.CreateDefaultContext())
+    wall = next(i for i, surface in enumerate(reshaper.surfaces)
+                if not reshaper._is_floor(HandLandingPlan("r_hand", i, surface.name,
+                                                          np.zeros(3), np.zeros(3), True,
+                                                          True, 0.0)))
+    hands = {h: HandLandingPlan(h, wall, reshaper.surfaces[wall].name,
+                                np.array([-0.6, y, 1.2]), np.array([-0.6, y, 1.2]), True,
+                                False, 0.0)
+             for h, y in (("r_hand", -0.2), ("l_hand", 0.2))}
+    plan = LandingPlan(hands, np.zeros(3), np.array([0, 0, 1.0]), np.array([0, 0, 1.0]),
+                       np.array([-1.0, 0, 0]), False)
+    d_f = np.array([-1.0, 0.0, 0.0])
+    names = lambda tasks: {t.name for t in tasks}  # noqa: E731
+    before = names(reshaper.tasks_for(ctx, d_f, plan))
+    assert {"r_hand_position", "r_hand_reach", "l_hand_position", "l_hand_reach",
+            "hands_relative_distance"} <= before
+    after = names(reshaper.tasks_for(ctx, d_f, plan, landed=True, landed_hands=["r_hand"]))
+    assert "landed_brake" in after and "torso_orientation" not in after
+    assert any(n.startswith("head_wall") for n in after)
+    gone = {"r_hand_position", "r_hand_reach", "r_hand_wall_approach",
+            "hands_relative_distance"}
+    if end_at_landing:
+        assert not gone & after and {"l_hand_position", "l_hand_reach"} <= after
+    else:
+        assert after == (before - {"torso_orientation"}) | {"landed_brake"}

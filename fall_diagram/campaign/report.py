@@ -143,8 +143,9 @@ def _num_col(df: pd.DataFrame, name: str) -> pd.Series:
 
 def preimpact_table(df: pd.DataFrame) -> str:
     """The pre-impact stage per family and method, over the finished runs in which its QP
-    ran: who touched first (a hand; the torso or pelvis), head contact, the median
-    distance of the first hand's contact to its BIP, the median torso orientation error
+    ran: who touched first (a hand; the torso or pelvis), head contact, the median over
+    the hands that touched of each one's distance to its BIP at its first contact (in its
+    surface's plane), the median torso orientation error
     at the first hand contact over the falls whose target the yaw joints can reach, QP
     failures, and the ticks solved with the limits relaxed, over the whole run and up to
     the landing (docs/campaigns.md). Empty when no run has a pre-impact stage."""
@@ -153,14 +154,18 @@ def preimpact_table(df: pd.DataFrame) -> str:
     if ok.empty:
         return ""
     header = ["family", "method", "falls", "hands first", "torso or pelvis first",
-              "head contact", "first hand to BIP (m, median)",
+              "head contact", "hand to BIP at its contact (m, median over hands)",
               "torso error, reachable (rad, median; falls)", "runs with QP failures",
               "relaxed ticks (whole run)", "relaxed ticks (to the landing)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     hands = [c for c in (f"first_hand_contact_to_bip_m.{h}" for h in HANDS) if c in ok]
     for (family, method), rows in ok.groupby(["family", "method"], sort=False):
         first = _col(rows, "first_contact_body").astype(str)
-        bip = (rows[hands].apply(pd.to_numeric, errors="coerce").min(axis=1)
+        # every hand that touched, each at its first contact (the issue's "hand-to-BIP
+        # distance at hand contact"; the nearer hand's alone flattered the falls where
+        # one hand lands far off)
+        bip = (pd.Series(rows[hands].apply(pd.to_numeric, errors="coerce")
+                         .to_numpy(dtype=float).ravel()).dropna()
                if hands else pd.Series(dtype=float))
         reach = _num_col(rows, "torso_target_beyond_reach_rad") <= 1e-6
         err = _num_col(rows, "torso_orientation_error_at_impact_rad")[reach].dropna()

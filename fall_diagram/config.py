@@ -355,6 +355,11 @@ class ReshapingConfig:
     end_hand_tasks_at_landing: bool = False
     landed_brake_weight: float = 30.0
     landed_brake_kv: float = 20.0
+    # With the landed brake, the torso's lateral axis brakes too (u_dot* = -kv u_dot, its
+    # yaw and roll rate; the same weight); 0: off, an option (on walls at 20 it keeps more
+    # robots up against the wall but not fewer head contacts, and stiff's grow;
+    # docs/tasks.md, "Walls").
+    landed_brake_torso_kv: float = 0.0
     landed_brake_surfaces: str = "walls"
     # The head's collision spheres decelerate so as to stop head_clearance_safety_distance
     # (m) before such a wall's plane once they are within head_clearance_interaction_

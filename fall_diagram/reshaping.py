@@ -103,6 +103,11 @@ class Reshaper:
                                         weight=c.landed_brake_weight, kp=0.0,
                                         kv=c.landed_brake_kv)
         torso = robot.frame("torso")
+        # after the landing (config.landed_brake_torso_kv > 0): the torso's turn brakes
+        # too, u_dot* = -kv u_dot for its lateral axis (kp 0: no target)
+        self.landed_torso_brake = VectorOrientationTask(
+            torso, [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], name="landed_torso_brake",
+            weight=c.landed_brake_weight, kp=0.0, kv=c.landed_brake_torso_kv)
         self.orientation = VectorOrientationTask(
             torso, [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], name="torso_orientation",
             weight=c.orientation_weight, kp=c.orientation_kp)
@@ -245,6 +250,8 @@ class Reshaper:
         if landed and self.config.landed_brake_weight > 0 and (
                 wall is not None or self.config.landed_brake_surfaces == "all"):
             tasks = [t for t in tasks if t is not self.orientation] + [self.landed_brake]
+            if self.config.landed_brake_torso_kv > 0:
+                tasks.append(self.landed_torso_brake)
         return tasks
 
     def _is_wall(self, hand_plan) -> bool:

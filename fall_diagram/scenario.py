@@ -316,7 +316,7 @@ def validate_scenario(s: Scenario, where: str) -> None:
     for field in ("wall_approach_weight", "wall_approach_kp", "reach_weight", "reach_kp"):
         _check(getattr(c.reshaping, field) >= 0, where, f"controller.reshaping.{field}",
                "must be >= 0")
-    for field in ("landed_brake_weight", "landed_brake_kv"):
+    for field in ("landed_brake_weight", "landed_brake_kv", "landed_brake_torso_kv"):
         _check(getattr(c.reshaping, field) >= 0, where, f"controller.reshaping.{field}",
                "must be >= 0")
     _check(c.reshaping.landed_brake_surfaces in ("walls", "all"), where,

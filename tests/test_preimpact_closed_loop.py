@@ -605,13 +605,14 @@ def test_a_landed_hands_tasks_end_with_end_hand_tasks_at_landing(end_at_landing)
     """reshaping.end_hand_tasks_at_landing: once the right hand's chain is released (its
     motors in the post-impact stage), its position, reach and wall-approach tasks and the
     hands' relative distance leave the pre-impact QP's task list; the left hand's stay,
-    and the wall still brings the head's dampers and the landed brake. Off: the list is
-    the one before the landing plus the brake."""
+    and the wall still brings the head's dampers and the landed brakes (the joints' and
+    the torso's). Off: the list is the one before the landing plus the brakes."""
     from fall_diagram.diagram import MakeFallDiagram
     from fall_diagram.landing import HandLandingPlan, LandingPlan
 
     s = load_scenario(SCENARIOS / "fall_wall.yaml")
     s.controller.reshaping.end_hand_tasks_at_landing = end_at_landing
+    s.controller.reshaping.landed_brake_torso_kv = 20.0  # the torso's brake on too
     fd = MakeFallDiagram(s, method="adaptive")
     reshaper = fd.preimpact.reshaper
     ctx = reshaper.robot.plant.GetMyContextFromRoot(fd.diagram.CreateDefaultContext())
@@ -631,11 +632,62 @@ def test_a_landed_hands_tasks_end_with_end_hand_tasks_at_landing(end_at_landing)
     assert {"r_hand_position", "r_hand_reach", "l_hand_position", "l_hand_reach",
             "hands_relative_distance"} <= before
     after = names(reshaper.tasks_for(ctx, d_f, plan, landed=True, landed_hands=["r_hand"]))
-    assert "landed_brake" in after and "torso_orientation" not in after
+    assert {"landed_brake", "landed_torso_brake"} <= after
+    assert "torso_orientation" not in after
     assert any(n.startswith("head_wall") for n in after)
     gone = {"r_hand_position", "r_hand_reach", "r_hand_wall_approach",
             "hands_relative_distance"}
     if end_at_landing:
         assert not gone & after and {"l_hand_position", "l_hand_reach"} <= after
     else:
-        assert after == (before - {"torso_orientation"}) | {"landed_brake"}
+        assert after == (before - {"torso_orientation"}) | {"landed_brake",
+                                                             "landed_torso_brake"}
+
+
+def _wall_behind_left(torso_kv: float):
+    """A 164 N push 113 degrees to the left of the robot's front towards a wall 0.65 m
+    away (fall suite, walls family, sample 0), for 3 s: the left hand lands at 0.60 s."""
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "fall_wall.yaml")
+    s.environment.boxes[0].center = [-0.10719, 0.69098, 1.0]
+    s.environment.boxes[0].rpy = [0.0, 0.0, 1.72469]
+    s.pushes[0].force = [-64.315, 150.631, 0.0]
+    s.controller.reshaping.landed_brake_torso_kv = torso_kv
+    return run(s, "adaptive", duration=3.0, record=False)
+
+
+def _torso_yaw(r, times) -> list:
+    from pydrake.math import RollPitchYaw
+
+    plant = r.fall.robot.plant
+    ctx = plant.CreateDefaultContext()
+    t, x = r.logs["t"], r.logs["state"]
+    out = []
+    for time in times:
+        plant.SetPositionsAndVelocities(ctx, x[int(np.searchsorted(t, time))])
+        R = r.fall.robot.frame("torso").CalcPoseInWorld(ctx).rotation()
+        out.append(float(RollPitchYaw(R).yaw_angle()))
+    return out
+
+
+def test_after_a_landing_on_a_wall_the_torso_brake_stops_the_body_turning():
+    """With the torso's brake after the landing (`landed_brake_torso_kv` 20, an option)
+    against without it, on a fall backward and to the left onto a wall: the torso
+    orientation task turned the body before the landing, and without the brake it goes on
+    turning (on one sole, its hands sliding on the wall) by 0.5 rad from 1.0 to 1.5 s,
+    until a hand leaves the wall and the body falls along it, the head meeting it at 2.0 s
+    above 2 m/s. With the brake the turn stops within 0.15 rad, and the robot stays up
+    against the wall to the end, its head and torso touching nothing."""
+    on_run, off_run = _wall_behind_left(20.0), _wall_behind_left(0.0)
+    on, off = on_run.metrics, off_run.metrics
+    assert on["first_contact_body"] == off["first_contact_body"] == "l_hand"
+    yaw_on = _torso_yaw(on_run, (1.0, 1.5, 2.9))
+    yaw_off = _torso_yaw(off_run, (1.0, 1.5))
+    assert abs(yaw_on[2] - yaw_on[0]) < 0.15, yaw_on
+    assert abs(yaw_off[1] - yaw_off[0]) > 0.35, yaw_off
+    assert not on["head_contact"] and not on["torso_contact"], on["guard_contact_times_s"]
+    assert on["final_torso_tilt_rad"] < 0.5
+    assert off["head_contact"] and off["final_torso_tilt_rad"] > 1.0
+    assert on["preimpact_qp_failures"] == 0 and on["qp_failures"] == 0
+    assert on["max_selected_torque_ratio"] <= 1.05

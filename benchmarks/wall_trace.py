@@ -3,7 +3,7 @@
     python benchmarks/wall_trace.py RUN_DIR [--start T0] [--end T1] [--step DT]
 
 RUN_DIR: a run folder of `fall-diagram sweep ... --keep-logs` (its `scenario.yaml`,
-`metrics.json` and `log.npz`) whose first box is a wall. Per time from T0 (default: the
+`metrics.json` and `log.npz`) with a wall among its landing faces. Per time from T0 (default: the
 landing) to T1 (default: 0.05 s after the head's first contact, or the run's end): the
 torso's roll, pitch and yaw, the head's height and distance to the wall's face, each
 hand's distance to it, the soles' positions and which of them carry load (above the
@@ -39,16 +39,14 @@ def main(argv=None) -> int:
     scenario = load_scenario(args.run / "scenario.yaml")
     metrics = json.loads((args.run / "metrics.json").read_text())
     logs = np.load(args.run / "log.npz")
-    if not scenario.environment.boxes:
-        raise SystemExit(f"{args.run}: the scenario has no box (no wall)")
     fall = MakeFallDiagram(scenario, method=metrics.get("method", "adaptive"))
     robot, plant = fall.robot, fall.robot.plant
     ctx = plant.CreateDefaultContext()
-    box = scenario.environment.boxes[0]
-    yaw = box.rpy[2]
-    axis = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-    face = np.array(box.center) - 0.5 * box.size[0] * axis  # the face towards the robot
-    normal = -axis
+    # the first vertical landing surface of the diagram (the search's own map)
+    wall = next((w for w in fall.surfaces if abs(w.normal_W[2]) < 0.5), None)
+    if wall is None:
+        raise SystemExit(f"{args.run}: the scenario offers no wall to land on")
+    face, normal = np.asarray(wall.vertices_W[0]), np.asarray(wall.normal_W)
     head = dict(robot.guard_bodies)["head"].body_frame()
     names = [str(n) for n in logs["contact_force_names"]]
     soles = [names.index(s) for s in ("r_sole", "l_sole")]

@@ -340,6 +340,12 @@ class ReshapingConfig:
     reach_kp: float = 100.0
     reach_surfaces: str = "behind"
     wall_normal_z_max: float = 0.5
+    # A hand's landing tasks (its position, clearance, reach and wall approach, and the
+    # hands' relative distance) end once its chain is in its post-impact stage: the hand
+    # is on its surface and its arm follows the gain QP or its frozen posture, so the QP
+    # could move it only through the legs and trunk (beyond the paper; docs/tasks.md,
+    # "Walls"). false: they go on, their BIP following the shoulder.
+    end_hand_tasks_at_landing: bool = False
     # After the landing on a wall (a chain in its post-impact stage while a hand's plan is
     # a wall; landed_brake_surfaces "all": any landing), the joints still following the
     # stage (the legs, and the trunk for the methods that do not select it) brake: a task
@@ -347,12 +353,6 @@ class ReshapingConfig:
     # orientation task ends, its fall being over. Without it the stage goes on turning the
     # torso and bending the knees of a body that leans on the wall, which slides down or
     # along it (beyond the paper; docs/tasks.md, "Walls"). weight 0: off.
-    # A hand's landing tasks (its position, clearance, reach and wall approach, and the
-    # hands' relative distance) end once its chain is in its post-impact stage: the hand
-    # is on its surface and its arm follows the gain QP or its frozen posture, so the QP
-    # could move it only through the legs and trunk (beyond the paper; docs/tasks.md,
-    # "Walls"). false: they go on, their BIP following the shoulder.
-    end_hand_tasks_at_landing: bool = False
     landed_brake_weight: float = 30.0
     landed_brake_kv: float = 20.0
     # With the landed brake, the torso's lateral axis brakes too (u_dot* = -kv u_dot, its

@@ -126,12 +126,13 @@ class Reshaper:
         }
         self.wall_approach_tasks = {}
         self.reach_tasks = {}
-        # hand -> the motors of its impact chain (a hand has landed once they are released)
-        self.hand_motors = {spec.name: {robot.motor(m) for m in spec.motors}
-                            for spec in robot.impact_bodies if spec.name in HANDS}
+        self.shoulders = {}  # hand -> its shoulder frame (the reach task's base)
+        self.hand_motors = {}  # hand -> its chain's motors (landed once all are released)
         for spec in robot.impact_bodies:
             if spec.name not in HANDS:
                 continue
+            self.shoulders[spec.name] = robot.frame(spec.name.replace("hand", "shoulder"))
+            self.hand_motors[spec.name] = {robot.motor(m) for m in spec.motors}
             arm = [int(robot.v_index[robot.motor(m)]) for m in spec.motors]
             to_plane = RelativeDistanceTask(
                 robot.frame(spec.name), [0.0, 0.0, 0.0], floor, world, [0.0, 0.0, 0.0],
@@ -139,8 +140,7 @@ class Reshaper:
             self.wall_approach_tasks[spec.name] = SelectedJointsTask(
                 to_plane, arm, name=f"{spec.name}_wall_approach",
                 weight=c.wall_approach_weight, kp=c.wall_approach_kp)
-            reach = ReachDirectionTask(robot.frame(spec.name),
-                                       robot.frame(spec.name.replace("hand", "shoulder")),
+            reach = ReachDirectionTask(robot.frame(spec.name), self.shoulders[spec.name],
                                        name=f"{spec.name}_to_bip")
             self.reach_tasks[spec.name] = SelectedJointsTask(
                 reach, arm, name=f"{spec.name}_reach", weight=c.reach_weight,
@@ -274,8 +274,7 @@ class Reshaper:
             return False
         # a raised surface behind the back: the BIP on the far side of the torso's
         # frontal plane through the hand's shoulder, where the arm has to swing back
-        shoulder = self.robot.frame(hand_plan.hand.replace("hand", "shoulder"))
-        p_S = shoulder.CalcPoseInWorld(ctx).translation()
+        p_S = self.shoulders[hand_plan.hand].CalcPoseInWorld(ctx).translation()
         forward = R_WT.matrix()[:, 0]
         return float(forward @ (np.asarray(hand_plan.bip_W, dtype=float) - p_S)) < 0.0
 
@@ -341,8 +340,7 @@ class Reshaper:
         robot = self.robot
         ctx = kinematics.context
         released_set = {int(m) for m in released_motors}
-        landed_hands = [h for h, motors in self.hand_motors.items()
-                        if motors and motors <= released_set]
+        landed_hands = [h for h, motors in self.hand_motors.items() if motors <= released_set]
         tasks = self.tasks_for(ctx, d_f, plan, landed=len(released_motors) > 0,
                                landed_hands=landed_hands)
         points = self.touching_points(ctx, soles_touching)

@@ -587,7 +587,6 @@ def test_reach_surfaces_choose_the_hands_the_reach_task_drives(which, expected):
     R_WT = reshaper.robot.frame("torso").CalcPoseInWorld(ctx).rotation()
     got, behind = {}, {}
     for i, surface in enumerate(reshaper.surfaces):
-        kind = None
         for side, x in (("ahead", 1.0), ("behind", -1.0)):
             bip = np.array([x, 0.0, 0.8])
             plan = HandLandingPlan("r_hand", i, surface.name, bip, bip, True, True, 0.0)

@@ -615,6 +615,46 @@ class StanceConfig:
     # posture back to the one frozen at the impact, the torso up and both soles flat.
     airborne_posture_kp: float = 100.0
     airborne_posture_weight: float = 1.0
+    # The lean (beyond the paper; an option, off: docs/tasks.md "Walls" has its ablation,
+    # docs/method.md "Phases" its rules): after a landing whose hands are on a wall
+    # (lean_surfaces "walls": a face with |n_z| below reshaping.wall_normal_z_max;
+    # "obstacles": any face but the floor) while a sole still carries the robot, no impact
+    # body but soles and hands has touched and the head touches nothing, the same
+    # controller takes the whole body lean_absorb_time (s) after the first hand's impact:
+    # the loaded soles' corners and the loaded hands' spheres on the face (with its
+    # normal) as contacts, the CoM held where the lean started (all three axes, stiffness
+    # lean_com_kp 1/s^2, critically damped, com_weight), the torso's z and x axes held
+    # (lean_torso_kp, torso_weight), the posture held (posture_kp, posture_weight), the
+    # head's dampers against the face, the joint-limit damper, and a sole in the air down
+    # flat onto the floor (the foot tasks above). Without a hand on the face it balances
+    # on the soles as after a feet-first landing. The trunk and the arms' links may rest
+    # on the obstacle; the head touching anything, a knee's impact, or the CoM more than
+    # lean_max_descent (m) below where the lean started (the body going down) ends it,
+    # and the method's post-impact stage has the robot again.
+    lean: bool = False
+    lean_surfaces: str = "walls"
+    lean_absorb_time: float = 0.03
+    lean_max_descent: float = 0.15
+    # The arm of a hand that has not touched yet (or touched less than lean_absorb_time
+    # ago) stays with the method (its pre-impact references, then its own impact's
+    # compliance) and joins the lean lean_absorb_time after its impact; false: the lean
+    # takes every motor at its start.
+    lean_wait_for_hands: bool = True
+    # A hand's contact spheres within this gap (m) of the face are its contacts.
+    lean_contact_gap: float = 0.01
+    lean_com_kp: float = 30.0
+    # ... and trails the CoM by at most lean_com_reach (m) per axis: a body pushed off
+    # the target (sliding down the wall) is braked where it is, not lifted back.
+    lean_com_reach: float = 0.05
+    lean_torso_kp: float = 50.0
+    # ... and the head's stopping dampers against that face (the pre-impact stage's,
+    # docs/tasks.md "Walls"; weight 0: none).
+    lean_head_clearance_weight: float = 300.0
+    lean_head_interaction_distance: float = 0.4
+    lean_head_safety_distance: float = 0.05
+    # ... and the joint-limit damper (tasks.JointLimitDamperTask, its default distances)
+    # on every joint (weight 0: none).
+    lean_joint_limit_weight: float = 1000.0
     # The stance QP (the pre-impact QP's options; it runs at controller.control_period).
     qp: PreImpactQpConfig = dc.field(default_factory=PreImpactQpConfig)
 

@@ -652,7 +652,9 @@ def MakeFallDiagram(
     if isinstance(gains, AdaptiveGains) and c.adaptive.stance.enabled:
         stance = builder.AddNamedSystem("stance", StanceController(
             robot, c.adaptive.stance, q_init, kp_stiff, kd_stiff, c.control_period, step,
-            c.impact_force_threshold, scenario.environment.floor_height))
+            c.impact_force_threshold, scenario.environment.floor_height,
+            contact_faces=contact_surfaces(scenario),
+            wall_normal_z_max=c.reshaping.wall_normal_z_max))
         builder.Connect(monitor.GetOutputPort("impact_times"), stance.GetInputPort("impact_times"))
         builder.Connect(kin, stance.GetInputPort("kinematics"))
         builder.Connect(monitor.GetOutputPort("contact_forces"),

@@ -160,4 +160,5 @@ STANCE_STATUS = VectorLayout("stance_status", [
     ("failures", 1, 0.0),  # failed stance ticks (the last references are held)
     ("airborne_ticks", 1, 0.0),  # ticks with no sole loaded (references held still)
     ("tick_ms", 1, 0.0),  # last tick: the whole PreImpactQp.solve() call
+    ("lean", 1, 0.0),  # 1 when the stance is a lean on an obstacle (hands on it)
 ])

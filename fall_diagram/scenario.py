@@ -292,6 +292,25 @@ def validate_scenario(s: Scenario, where: str) -> None:
            "must be > 0")
     _check(c.adaptive.stance.absorb_time >= 0, where, "controller.adaptive.stance.absorb_time",
            "must be >= 0")
+    st = c.adaptive.stance
+    _check(st.lean_surfaces in ("walls", "obstacles"), where,
+           "controller.adaptive.stance.lean_surfaces", "must be 'walls' or 'obstacles'")
+    _check(st.lean_absorb_time >= 0, where, "controller.adaptive.stance.lean_absorb_time",
+           "must be >= 0 (s)")
+    _check(st.lean_max_descent > 0, where, "controller.adaptive.stance.lean_max_descent",
+           "must be > 0 (m)")
+    _check(st.lean_com_kp >= 0 and st.lean_torso_kp >= 0, where,
+           "controller.adaptive.stance.lean_com_kp / lean_torso_kp", "must be >= 0")
+    _check(st.lean_contact_gap >= 0, where, "controller.adaptive.stance.lean_contact_gap",
+           "must be >= 0 (m)")
+    _check(st.lean_com_reach > 0, where, "controller.adaptive.stance.lean_com_reach",
+           "must be > 0 (m)")
+    _check(st.lean_head_clearance_weight >= 0 and st.lean_joint_limit_weight >= 0, where,
+           "controller.adaptive.stance.lean_head_clearance_weight / lean_joint_limit_weight",
+           "must be >= 0")
+    _check(0 <= st.lean_head_safety_distance < st.lean_head_interaction_distance, where,
+           "controller.adaptive.stance.lean_head_safety_distance",
+           "needs 0 <= lean_head_safety_distance < lean_head_interaction_distance")
     _check(c.adaptive.contact_hold >= 0, where, "controller.adaptive.contact_hold",
            "must be >= 0 (s)")
     r = c.adaptive.recovery

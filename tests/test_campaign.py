@@ -271,6 +271,21 @@ def test_bad_campaign_files_give_one_line(tmp_path, text, expected):
     assert proc.stderr.strip().count("\n") == 0 and expected in proc.stderr
 
 
+def test_a_file_of_several_campaigns_defaults_to_the_one_named_after_it(tmp_path):
+    body = ("  families:\n  - {name: f, scenario: {file: %s}, grid: {drop_height: [%s]}}\n")
+    drop = REPO / "scenarios" / "drop_1m.yaml"
+    text = "other:\n" + body % (drop, "0.5") + "many:\n" + body % (drop, "0.7, 0.9")
+    named = tmp_path / "many.yaml"
+    named.write_text(text)
+    chosen = load_campaign(named)
+    assert (chosen.name, chosen.falls) == ("many", 2)
+    assert load_campaign(named, "other").falls == 1
+    unnamed = tmp_path / "few.yaml"
+    unnamed.write_text(text)
+    with pytest.raises(CampaignError, match="none named 'few'; choose one with --campaign"):
+        load_campaign(unnamed)
+
+
 def test_the_fall_suite_is_stable_and_large():
     a, b = load_campaign(SUITE), load_campaign(SUITE)
     assert [r.run_id for r in a.runs] == [r.run_id for r in b.runs]  # same campaign, same runs

@@ -690,3 +690,57 @@ def test_after_a_landing_on_a_wall_the_torso_brake_stops_the_body_turning():
     assert off["head_contact"] and off["final_torso_tilt_rad"] > 1.0
     assert on["preimpact_qp_failures"] == 0 and on["qp_failures"] == 0
     assert on["max_selected_torque_ratio"] <= 1.05
+
+
+def _wall_ahead(lean: bool, duration: float = 3.5):
+    """A 183 N push straight ahead towards a wall 0.78 m away (fall suite, walls family,
+    sample 27): both hands land on the wall at 0.67 s, the robot on its left sole."""
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "fall_wall.yaml")
+    s.environment.boxes[0].center = [0.82217, 0.08857, 1.0]
+    s.environment.boxes[0].rpy = [0.0, 0.0, 0.10732]
+    s.pushes[0].force = [182.174, 12.068, 0.0]
+    s.controller.adaptive.stance.lean = lean
+    return run(s, "adaptive", duration=duration, record=False)
+
+
+def test_a_lean_on_the_wall_after_the_landing_keeps_the_robot_up():
+    """The lean (`controller.adaptive.stance.lean`, an option): 30 ms after the first hand
+    meets the wall the stance QP takes the body with the loaded soles and hands as its
+    contacts and puts the lifted sole down. Without it the robot stands on its left sole
+    with its hands barely loading the wall, the stance hip drifts, and it falls back onto
+    the floor (torso at 2.9 s); with it the robot stays leaning on the wall on both feet,
+    nothing but its soles and hands touching, to the end."""
+    from fall_diagram.layouts import STANCE_STATUS
+
+    on_run, off_run = _wall_ahead(True), _wall_ahead(False)
+    on, off = on_run.metrics, off_run.metrics
+    assert on["first_contact_body"] == off["first_contact_body"] == "l_hand"
+    assert off["stance_started_s"] is None
+    assert off["torso_contact"] and off["final_torso_tilt_rad"] > 1.2
+    t_hand = min(on["impact_times_s"]["l_hand"], on["impact_times_s"]["r_hand"])
+    # at the first tick 30 ms after the hand's impact where a sole carries load
+    assert t_hand + 0.03 - 1e-9 <= on["stance_started_s"] < t_hand + 0.1
+    status = on_run.logs["stance_status"][-1]
+    assert STANCE_STATUS.get(status, "lean") == 1.0 and not on["stance_ended_by_impact"]
+    assert on["guard_contact_times_s"] == {}, on["guard_contact_times_s"]
+    assert on["final_torso_tilt_rad"] < 0.5
+    # the end: both soles carry the robot and a hand leans on the wall
+    names = list(on_run.fall.robot.contact_force_names)
+    last = on_run.logs["contact_forces"][-1]
+    assert last[names.index("r_sole")] > 50 and last[names.index("l_sole")] > 50, last
+    assert max(last[names.index("r_hand")], last[names.index("l_hand")]) > 5, last
+    assert on["stance_qp_failures"] == 0 and on["qp_failures"] == 0
+
+
+def test_a_landing_on_the_floor_starts_no_lean():
+    """The floor is not a face to lean on: in the forward push the hands land on the floor
+    at 0.87 s and the lean, switched on, never starts."""
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "push_forward.yaml")
+    s.controller.adaptive.stance.lean = True
+    m = run(s, "adaptive", duration=1.5, record=False).metrics
+    assert m["first_contact_body"] in ("r_hand", "l_hand") and m["impact_time_s"] < 1.2
+    assert m["stance_started_s"] is None

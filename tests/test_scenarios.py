@@ -155,6 +155,21 @@ def test_recovery_settings_are_checked(tmp_path, recovery, field):
         load_scenario(path)
 
 
+@pytest.mark.parametrize("stance, field", [
+    ("{lean_surfaces: tables}", "controller.adaptive.stance.lean_surfaces"),
+    ("{lean_absorb_time: -0.01}", "controller.adaptive.stance.lean_absorb_time"),
+    ("{lean_max_descent: 0.0}", "controller.adaptive.stance.lean_max_descent"),
+    ("{lean_com_kp: -1.0}", "controller.adaptive.stance.lean_com_kp"),
+    ("{lean_contact_gap: -0.01}", "controller.adaptive.stance.lean_contact_gap"),
+    ("{lean_com_reach: 0.0}", "controller.adaptive.stance.lean_com_reach"),
+    ("{lean_head_safety_distance: 0.5}", "controller.adaptive.stance.lean_head_safety"),
+])
+def test_lean_settings_are_checked(tmp_path, stance, field):
+    path = write(tmp_path, f"s:\n  controller: {{adaptive: {{stance: {stance}}}}}\n")
+    with pytest.raises(ScenarioError, match=field):
+        load_scenario(path)
+
+
 def test_several_scenarios_need_a_name(tmp_path):
     path = write(tmp_path, "a: {duration: 1.0}\nb: {duration: 2.0}\n")
     with pytest.raises(ScenarioError, match="--scenario"):

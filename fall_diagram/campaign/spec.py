@@ -187,10 +187,15 @@ def load_campaign(filename: str | Path, name: str | None = None, *,
     filename = Path(filename)
     names = campaign_names(filename)
     if name is None:
-        if len(names) != 1:
-            raise CampaignError(f"{filename}: holds campaigns {names}; choose one with "
-                                "--campaign NAME")
-        name = names[0]
+        # one campaign, or the one named after the file among several (table_falls.yaml's
+        # table_falls beside its variants)
+        if len(names) == 1:
+            name = names[0]
+        elif filename.stem in names:
+            name = filename.stem
+        else:
+            raise CampaignError(f"{filename}: holds campaigns {names} and none named "
+                                f"'{filename.stem}'; choose one with --campaign NAME")
     if name not in names:
         raise CampaignError(f"{filename}: no campaign named '{name}' (has {names})")
     raw = yaml_load(filename=str(filename), private=True).get(name) or {}

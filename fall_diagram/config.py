@@ -640,6 +640,11 @@ class StanceConfig:
     # compliance) and joins the lean lean_absorb_time after its impact; false: the lean
     # takes every motor at its start.
     lean_wait_for_hands: bool = True
+    # Only a face in front of the torso (its normal against the torso's forward axis at
+    # the start): leaning back against a wall, the hands behind the back, a lean held in
+    # 7 of 17 and 7 of 24 falls, against 13 of 13 and 12 of 16 facing it (docs/tasks.md,
+    # "Walls").
+    lean_front_only: bool = True
     # A hand's contact spheres within this gap (m) of the face are its contacts.
     lean_contact_gap: float = 0.01
     lean_com_kp: float = 30.0

@@ -744,3 +744,26 @@ def test_a_landing_on_the_floor_starts_no_lean():
     m = run(s, "adaptive", duration=1.5, record=False).metrics
     assert m["first_contact_body"] in ("r_hand", "l_hand") and m["impact_time_s"] < 1.2
     assert m["stance_started_s"] is None
+
+
+def test_a_back_to_the_wall_starts_no_lean_unless_asked():
+    """`lean_front_only` (the lean's default): falling back onto a wall behind the robot
+    (walls sample 2, hands behind the back at 0.71 s) starts no lean; without the rule the
+    same fall leans within 0.1 s of the hands' impact."""
+    from fall_diagram.simulate import run
+
+    def lean_start(front_only: bool):
+        s = load_scenario(SCENARIOS / "fall_wall.yaml")
+        s.environment.boxes[0].center = [-0.85819, -0.36709, 1.0]
+        s.environment.boxes[0].rpy = [0.0, 0.0, -2.73740]
+        s.pushes[0].force = [-149.594, -113.927, 0.0]
+        s.controller.adaptive.stance.lean = True
+        s.controller.adaptive.stance.lean_front_only = front_only
+        m = run(s, "adaptive", duration=1.0, record=False).metrics
+        return m["stance_started_s"], min(m["impact_times_s"].get(h, 9.0)
+                                          for h in ("r_hand", "l_hand"))
+
+    started, t_hand = lean_start(True)
+    assert started is None and t_hand < 0.8
+    started, t_hand = lean_start(False)
+    assert started is not None and t_hand < started < t_hand + 0.1

@@ -265,8 +265,18 @@ class StanceController(TickedController):
             return False
         if not any(forces[k] > self._threshold for k in self._soles):
             return False
-        return any(forces[k] > self._threshold and self._hand_on_face(k, ctx)[1] is not None
-                   for k in self._hands)
+        x_T = self.robot.frame("torso").CalcPoseInWorld(ctx).rotation().matrix()[:, 0]
+        for k in self._hands:
+            if forces[k] <= self._threshold:
+                continue
+            face = self._hand_on_face(k, ctx)[1]
+            # lean_front_only: the face in front of the torso (its normal against the
+            # torso's forward axis): the arms push forward; a back to the wall, the hands
+            # behind it, slides down (docs/tasks.md, "Walls")
+            if face is not None and not (self.config.lean_front_only
+                                         and float(face.normal_W @ x_T) >= 0.0):
+                return True
+        return False
 
     def tick(self, context, discrete_state, impact_times) -> None:
         status = context.get_discrete_state(self._status_index).get_value().copy()

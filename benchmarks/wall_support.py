@@ -2,6 +2,7 @@
 kept runs of campaign folders (`fall-diagram sweep ... --keep-logs`).
 
     python benchmarks/wall_support.py out/walls out/walls_lean [--start 0.2] [--end 1.0]
+        [--by-azimuth]
 
 Per folder, over its runs (each run from `landing_time_s` + START to + END, from its
 `log.npz` contact forces): the soles' and the hands' share of the robot's total contact
@@ -10,7 +11,9 @@ runs); the runs in which one sole alone is loaded (above the impact threshold) a
 samples than both, and of those the ones that end on the floor (final torso tilt above 1
 rad), against the others; then head contacts, the runs ending up (tilt below 1 rad) and,
 for runs with the lean (`stance_status` with `lean` set), the leans that held to the
-end and the head contacts among those and among the others. docs/method.md ("Phases")
+end and the head contacts among those and among the others. With --by-azimuth, the same
+per half of the push azimuths as well (forward: within 90 degrees of the robot's front,
+the run's `p_push_azimuth_deg`; backward). docs/method.md ("Phases")
 and docs/tasks.md ("Walls", the lean) read the walls family with it. Not a test.
 """
 
@@ -55,7 +58,9 @@ def run_row(run: Path, start: float, end: float) -> dict | None:
         hand_share=float(np.median(f[:, hands].sum(axis=1) / total)),
         one_sole=int(np.sum(loaded.sum(axis=1) == 1)) > int(np.sum(loaded.all(axis=1))),
         down=metrics["final_torso_tilt_rad"] > 1.0,
-        head=bool(metrics["head_contact"]), lean=lean, held=lean and not ended)
+        head=bool(metrics["head_contact"]), lean=lean, held=lean and not ended,
+        forward=abs(float(json.loads((run / "run.json").read_text())["params"].get(
+            "push_azimuth_deg", 0.0))) <= 90.0)
 
 
 def main(argv=None) -> int:
@@ -63,6 +68,7 @@ def main(argv=None) -> int:
     ap.add_argument("folders", nargs="+", type=Path)
     ap.add_argument("--start", type=float, default=0.2)
     ap.add_argument("--end", type=float, default=1.0)
+    ap.add_argument("--by-azimuth", action="store_true")
     args = ap.parse_args(argv)
     for folder in args.folders:
         rows = [r for r in (run_row(d, args.start, args.end)
@@ -71,23 +77,32 @@ def main(argv=None) -> int:
         if not rows:
             print(f"{folder}: no kept runs with a landing")
             continue
-        share = np.array([r["sole_share"] for r in rows])
-        hand = np.array([r["hand_share"] for r in rows])
-        one = [r for r in rows if r["one_sole"]]
-        other = [r for r in rows if not r["one_sole"]]
-        print(f"{folder.name}: {len(rows)} runs; soles' share median "
-              f"{np.median(share):.2f} (p10 {np.quantile(share, 0.1):.2f}, p90 "
-              f"{np.quantile(share, 0.9):.2f}), hands' {np.median(hand):.2f}; one sole "
-              f"alone in {len(one)} (on the floor at the end: {sum(r['down'] for r in one)}), "
-              f"the others {len(other)} ({sum(r['down'] for r in other)}); head contact "
-              f"{sum(r['head'] for r in rows)}, up at the end {sum(not r['down'] for r in rows)}")
-        leans = [r for r in rows if r["lean"]]
-        if leans:
-            held = [r for r in leans if r["held"]]
-            print(f"  lean in {len(leans)}: held to the end {len(held)} (head contact "
-                  f"{sum(r['head'] for r in held)}), ended {len(leans) - len(held)} (head "
-                  f"contact {sum(r['head'] for r in leans if not r['held'])})")
+        report(folder.name, rows)
+        if args.by_azimuth:
+            for half, forward in (("forward", True), ("backward", False)):
+                part = [r for r in rows if r["forward"] == forward]
+                if part:
+                    report(f"{folder.name} {half}", part)
     return 0
+
+
+def report(name: str, rows: list[dict]) -> None:
+    share = np.array([r["sole_share"] for r in rows])
+    hand = np.array([r["hand_share"] for r in rows])
+    one = [r for r in rows if r["one_sole"]]
+    other = [r for r in rows if not r["one_sole"]]
+    print(f"{name}: {len(rows)} runs; soles' share median {np.median(share):.2f} (p10 "
+          f"{np.quantile(share, 0.1):.2f}, p90 {np.quantile(share, 0.9):.2f}), hands' "
+          f"{np.median(hand):.2f}; one sole alone in {len(one)} (on the floor at the end: "
+          f"{sum(r['down'] for r in one)}), the others {len(other)} "
+          f"({sum(r['down'] for r in other)}); head contact {sum(r['head'] for r in rows)}, "
+          f"up at the end {sum(not r['down'] for r in rows)}")
+    leans = [r for r in rows if r["lean"]]
+    if leans:
+        held = [r for r in leans if r["held"]]
+        print(f"  lean in {len(leans)}: held to the end {len(held)} (head contact "
+              f"{sum(r['head'] for r in held)}), ended {len(leans) - len(held)} (head "
+              f"contact {sum(r['head'] for r in leans if not r['held'])})")
 
 
 if __name__ == "__main__":

@@ -68,10 +68,11 @@ class StanceController(TickedController):
     ``lean_max_descent`` below where the lean started ends it (docs/method.md, "Phases").
     ``q_stance``, ``v_stance`` make the stiff PD give the QP's torque at the tick
     (``reshaping.torque_references``); ``stance`` is 1 for every motor while the stance
-    runs (``CommandSelector`` then applies these references with the stiff gains). A new
-    impact of a body other than a sole ends the stance for good (the robot is falling: the
-    method's post-impact stage takes the new chain). A failed tick holds the last
-    references and counts in ``stance_status`` (``layouts.STANCE_STATUS``).
+    runs, in a lean but for the arms of hands still on their way (``lean_wait_for_hands``);
+    ``CommandSelector`` then applies these references with the stiff gains. A new impact
+    of a body other than a sole (but for a lean's hands) ends the stance for good (the
+    robot is falling: the method's post-impact stage takes the new chain). A failed tick
+    holds the last references and counts in ``stance_status`` (``layouts.STANCE_STATUS``).
     """
 
     def __init__(self, robot: Robot, config: StanceConfig, q_init: np.ndarray,
@@ -96,8 +97,8 @@ class StanceController(TickedController):
         self._v_index = self.DeclareDiscreteState(np.zeros(nu))
         self._mask_index = self.DeclareDiscreteState(np.zeros(nu))
         # [CoM target (3), posture target (nu), posture at the start (nu), the torso's
-        # orientation at the start (9, R_WT column by column), the CoM's height at the
-        # start] set when the stance starts
+        # orientation at the start (9, R_WT row by row), the CoM's height at the start]
+        # set when the stance starts
         self._T_com, self._T_posture = slice(0, 3), slice(3, 3 + nu)
         self._T_start, self._T_torso = slice(3 + nu, 3 + 2 * nu), slice(3 + 2 * nu, 12 + 2 * nu)
         self._T_start_z = 12 + 2 * nu  # ... and the CoM's height at the start
@@ -291,17 +292,16 @@ class StanceController(TickedController):
         lean = STANCE_STATUS.get(status, "lean") > 0.5
         feet = self.feet_first(impact_times, forces)
         kinematics = None
-        if not feet and not (active and lean):
-            # a lean may start: hands on an obstacle, a sole loaded, nothing else touching
+        if not feet:
             kinematics = self._kinematics_port.Eval(context)
-            lean = (not active and kinematics.finite
-                    and self._leaning(impact_times, forces, kinematics.context))
-        if active and lean:
-            kinematics = self._kinematics_port.Eval(context)
-            start_z = context.get_discrete_state(self._target_index).get_value()[
-                self._T_start_z]
-            lean = kinematics.finite and self._lean_holds(
-                impact_times, forces, float(kinematics.com()[2]), float(start_z))
+            if active and lean:  # the lean goes on while it holds
+                start_z = context.get_discrete_state(self._target_index).get_value()[
+                    self._T_start_z]
+                lean = kinematics.finite and self._lean_holds(
+                    impact_times, forces, float(kinematics.com()[2]), float(start_z))
+            else:  # a lean may start: hands on an obstacle, a sole loaded
+                lean = (not active and kinematics.finite
+                        and self._leaning(impact_times, forces, kinematics.context))
         if not feet and not lean:
             if active:  # falling after all: the method's post-impact stage takes over
                 discrete_state.get_mutable_vector(self._mask_index).SetFromVector(
@@ -332,7 +332,7 @@ class StanceController(TickedController):
             targets = np.concatenate([kinematics.com(),
                                       q_now if lean else
                                       np.where(np.isnan(frozen), self.q_init, frozen),
-                                      q_now, R_WT.T.reshape(-1), [kinematics.com()[2]]])
+                                      q_now, R_WT.reshape(-1), [kinematics.com()[2]]])
             discrete_state.get_mutable_vector(self._q_index).SetFromVector(q_now)
             discrete_state.get_mutable_vector(self._target_index).SetFromVector(targets)
             discrete_state.get_mutable_vector(self._mask_index).SetFromVector(
@@ -475,7 +475,7 @@ class StanceController(TickedController):
             targets[self._T_com] = target
             discrete_state.get_mutable_vector(self._target_index).SetFromVector(targets)
         self.lean_com.set_target(target)
-        R_WT0 = targets[self._T_torso].reshape(3, 3).T
+        R_WT0 = targets[self._T_torso].reshape(3, 3)
         for task, axis in zip(self.lean_torso, (2, 0)):
             e = np.zeros(3)
             e[axis] = 1.0

@@ -146,6 +146,12 @@ class ImpactMonitor(LeafSystem):
         forces = self._forces_port.Eval(context)  # the cached output of this step
         touching = forces[: len(times)] > self._threshold
         free_since = state.get_value(self._free_since_index)
+        if not first and np.array_equal(touching, free_since == -1.0):
+            # every touching body was touching at the last step and every free one free:
+            # no impact and no free time changes (the rules below leave the state as it
+            # is), only the posture of this step is kept (most steps of a run)
+            discrete_state.get_mutable_vector(self._last_q_index).SetFromVector(q)
+            return
         if first:
             # out of contact at the start: free since the start, so that a sole settling
             # onto the floor in the first steps (its pads' force crosses the threshold a

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from pydrake.common.yaml import yaml_load, yaml_load_typed
+from pydrake.multibody.plant import ApplyMultibodyPlantConfig, MultibodyPlant
 
 from fall_diagram.config import METHODS, Scenario
 from fall_diagram.robot import HRP4_MOTORS
@@ -225,6 +226,27 @@ def _check(cond: bool, where: str, field: str, what: str) -> None:
         raise ScenarioError(f"{where}: field '{field}': {what}")
 
 
+# Words of Drake's messages for MultibodyPlantConfig fields that do not name the field
+_PLANT_FIELD_WORDS = {"contact representation": "contact_surface_representation"}
+
+
+def _check_plant_config(s: Scenario, where: str) -> None:
+    """Drake's MultibodyPlantConfig, applied to a throwaway plant at load time: a value
+    this Drake does not know (a contact model or approximation it has removed, a
+    non-positive penetration allowance) is refused here, naming the file and the field,
+    not when the diagram is built."""
+    try:
+        ApplyMultibodyPlantConfig(s.plant, MultibodyPlant(s.plant.time_step))
+    except Exception as e:  # Drake's RuntimeError names the value, not the file
+        msg = _first_line(e)
+        names = [f.name for f in type(s.plant).__fields__]
+        field = next((n for n in sorted(names, key=len, reverse=True) if n in msg), None)
+        field = field or next((f for w, f in _PLANT_FIELD_WORDS.items() if w in msg), None)
+        raise ScenarioError(
+            f"{where}: field 'plant{'.' + field if field else ''}': {msg} (Drake's "
+            "MultibodyPlantConfig)") from None
+
+
 def validate_scenario(s: Scenario, where: str) -> None:
     """Range and consistency checks that the YAML types alone do not give."""
     c = s.controller
@@ -234,6 +256,7 @@ def validate_scenario(s: Scenario, where: str) -> None:
     )
     dt = s.plant.time_step
     _check(dt > 0, where, "plant.time_step", "must be > 0 (a discrete plant)")
+    _check_plant_config(s, where)
     _check(c.control_period >= dt, where, "controller.control_period", "must be >= plant.time_step")
     ratio = c.control_period / dt
     _check(

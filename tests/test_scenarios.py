@@ -77,6 +77,14 @@ def write(tmp_path: Path, text: str) -> Path:
         ("s:\n  base_dir: /elsewhere\n", "field 'base_dir' is set by the loader"),
         ("s:\n  name: other\n", "field 'name' is set by the loader"),
         ("s:\n  controler: {}\n", "(known: actuators, controller, duration, environment,"),
+        # Drake's own plant settings, checked at load time (not when the diagram is built)
+        ("s:\n  plant: {contact_model: pointt}\n",
+         "field 'plant.contact_model': Unknown contact_model: 'pointt'"),
+        ("s:\n  plant: {discrete_contact_approximation: sapp}\n",
+         "field 'plant.discrete_contact_approximation'"),
+        ("s:\n  plant: {penetration_allowance: -0.001}\n", "field 'plant.penetration_allowance'"),
+        ("s:\n  plant: {contact_surface_representation: mesh}\n",
+         "field 'plant.contact_surface_representation'"),
     ],
 )
 def test_bad_input_names_file_and_field(tmp_path, text, expected):

@@ -88,6 +88,30 @@ def test_a_drop_ends_at_rest_and_standing():
     assert moved < s.stop_at_rest.base_translation
 
 
+def test_a_run_that_goes_on_after_the_robot_settles_ends_at_rest():
+    """The paper's 1 m drop to its 5 s end (the main job's run: no stop at rest), adaptive.
+    Its stance keeps straightening the waist slowly after the robot has settled; at rest
+    bounds the net motion per settle_time, so the run ends at rest and standing, and each
+    settle_time block since the rest began stayed within the thresholds."""
+    s = load_scenario(REPO / "scenarios" / "drop_1m.yaml")
+    assert not s.stop_at_rest.enabled
+    r = run(s, "adaptive", record=False)
+    m = r.metrics
+    assert m["sim_time_s"] == pytest.approx(s.duration)
+    assert m["at_rest_at_end"] and m["landed_standing"], {
+        k: m[k] for k in ("toppled", "final_torso_tilt_rad", "stop_arrivals_legs_torso",
+                          "guard_contact_times_s", "time_to_rest_s")}
+    t, x = r.logs["t"], r.logs["state"]
+    cfg = s.stop_at_rest
+    rest_since = m["impact_time_s"] + m["time_to_rest_s"]
+    assert t[-1] - rest_since >= cfg.settle_time
+    for start in np.arange(rest_since, t[-1] - cfg.settle_time, cfg.settle_time):
+        a, b = np.searchsorted(t, [start, start + cfg.settle_time])
+        moved = np.linalg.norm(x[a:b, 4:7] - x[a, 4:7], axis=1).max()
+        turned = 2.0 * np.arccos(np.clip(np.abs(x[a:b, :4] @ x[a, :4]), 0.0, 1.0)).max()
+        assert moved < 2 * cfg.base_translation and turned < 2 * cfg.base_rotation, start
+
+
 def test_head_and_torso_contacts_are_seen_with_their_speed():
     """Released lying face down 0.5 m up: the head and the trunk hit the floor at about
     free-fall speed (the soles touch first, 6 ms before)."""

@@ -31,7 +31,14 @@ class RestDetector(LeafSystem):
     Otherwise, and at every new impact, a new stretch starts here. No stretch starts before
     ``not_before`` (the end of the last push). Once a stretch has lasted ``settle_time``,
     ``settled_at`` holds the time; the simulation loop ends the run there when the
-    scenario asks for it (``stop_at_rest.enabled``).
+    scenario asks for it (``stop_at_rest.enabled``). A run that goes on after that keeps
+    the robot at rest while each further ``settle_time`` of the stretch stays within the
+    thresholds of where that block began: the comparison point moves on every
+    ``settle_time``, so that a bound on the net motion is a bound on its mean speed over
+    ``settle_time`` (1 cm and 0.02 rad per second at the defaults), not on the whole
+    stretch's. Anchored at the stretch's start, a settled robot's posture converging at
+    0.3 degree per second (the 1 m drop's waist pitch in the stance) would leave rest
+    after 3.6 s, and whether a run ends at rest would depend on its duration.
 
     The thresholds bound the *net* motion over the stretch (its mean speed), not the
     instantaneous speeds: a robot lying on the floor keeps a chatter of 0.05-0.2 rad/s at
@@ -52,8 +59,9 @@ class RestDetector(LeafSystem):
         self._impacts_port = self.DeclareVectorInputPort("impact_times",
                                                          len(robot.impact_bodies))
         self._rest_index = self.DeclareDiscreteState(REST_STATE.defaults())
-        # [waist quaternion (4), waist position (3), CoM (3)] at the start of the stretch
-        self._start_index = self.DeclareDiscreteState(np.zeros(10))
+        # [waist quaternion (4), waist position (3), CoM (3)] where the stretch, or its
+        # current settle_time block once settled, began, and that block's start time
+        self._start_index = self.DeclareDiscreteState(np.zeros(11))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("rest_state", self._rest_index)
 
@@ -85,13 +93,19 @@ class RestDetector(LeafSystem):
         elif (rest[REST["rest_since"]] >= 0 and impacts == rest[REST["impacts_seen"]]
               and self.stayed(start, now)):
             rest[REST["at_rest"]] = 1.0
-            if (rest[REST["settled_at"]] < 0
-                    and t - rest[REST["rest_since"]] >= self._config.settle_time - 1e-9):
+            settle = self._config.settle_time - 1e-9
+            if rest[REST["settled_at"]] < 0 and t - rest[REST["rest_since"]] >= settle:
                 rest[REST["settled_at"]] = t
+            if rest[REST["settled_at"]] >= 0 and t - start[10] >= settle:
+                # settled, and this block lasted settle_time: the next block is measured
+                # from here
+                discrete_state.get_mutable_vector(self._start_index).SetFromVector(
+                    np.append(now, t))
         else:  # moving, or a new impact: a new stretch starts here
             rest[REST["at_rest"]] = 0.0
             rest[REST["rest_since"]] = t
             rest[REST["settled_at"]] = -1.0
-            discrete_state.get_mutable_vector(self._start_index).SetFromVector(now)
+            discrete_state.get_mutable_vector(self._start_index).SetFromVector(
+                np.append(now, t))
         rest[REST["impacts_seen"]] = impacts
         discrete_state.get_mutable_vector(self._rest_index).SetFromVector(rest)

@@ -88,14 +88,16 @@ def test_a_drop_ends_at_rest_and_standing():
     assert moved < s.stop_at_rest.base_translation
 
 
-def test_a_run_that_goes_on_after_the_robot_settles_ends_at_rest():
-    """The paper's 1 m drop to its 5 s end (the main job's run: no stop at rest), adaptive.
-    Its stance keeps straightening the waist slowly after the robot has settled; at rest
-    bounds the net motion per settle_time, so the run ends at rest and standing, and each
-    settle_time block since the rest began stayed within the thresholds."""
+@pytest.mark.parametrize("method", ["stiff", "adaptive"])
+def test_a_run_that_goes_on_after_the_robot_settles_ends_at_rest(method):
+    """The paper's 1 m drop to its 5 s end (the main job's runs: no stop at rest). After
+    settling, adaptive's stance keeps straightening the waist slowly (a creep), stiff's
+    robot keeps a decaying sway; at rest bounds the motion from the last settle_time
+    block's mean pose, so both runs end at rest and standing, and each settle_time block
+    since the rest began stayed within the thresholds."""
     s = load_scenario(REPO / "scenarios" / "drop_1m.yaml")
     assert not s.stop_at_rest.enabled
-    r = run(s, "adaptive", record=False)
+    r = run(s, method, record=False)
     m = r.metrics
     assert m["sim_time_s"] == pytest.approx(s.duration)
     assert m["at_rest_at_end"] and m["landed_standing"], {

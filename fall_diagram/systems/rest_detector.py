@@ -32,13 +32,14 @@ class RestDetector(LeafSystem):
     ``not_before`` (the end of the last push). Once a stretch has lasted ``settle_time``,
     ``settled_at`` holds the time; the simulation loop ends the run there when the
     scenario asks for it (``stop_at_rest.enabled``). A run that goes on after that keeps
-    the robot at rest while each further ``settle_time`` of the stretch stays within the
-    thresholds of where that block began: the comparison point moves on every
-    ``settle_time``, so that a bound on the net motion is a bound on its mean speed over
-    ``settle_time`` (1 cm and 0.02 rad per second at the defaults), not on the whole
-    stretch's. Anchored at the stretch's start, a settled robot's posture converging at
-    0.3 degree per second (the 1 m drop's waist pitch in the stance) would leave rest
-    after 3.6 s, and whether a run ends at rest would depend on its duration.
+    the robot at rest while it stays within the thresholds of the mean pose of the last
+    ``settle_time`` block: the comparison point moves on every ``settle_time``, so that a
+    settled robot's slow creep (the 1 m drop's waist pitch converging at 0.3 degree per
+    second in the stance) is not taken for motion however long the run goes on, while a
+    sway about a fixed pose averages out of the mean. Measured from the stretch's start,
+    that creep left rest after 3.6 s, and whether a run ended at rest depended on its
+    duration; measured from the instantaneous pose at each block's start, a stiff robot's
+    decaying sway left rest 0.2 s after settling.
 
     The thresholds bound the *net* motion over the stretch (its mean speed), not the
     instantaneous speeds: a robot lying on the floor keeps a chatter of 0.05-0.2 rad/s at
@@ -59,9 +60,10 @@ class RestDetector(LeafSystem):
         self._impacts_port = self.DeclareVectorInputPort("impact_times",
                                                          len(robot.impact_bodies))
         self._rest_index = self.DeclareDiscreteState(REST_STATE.defaults())
-        # [waist quaternion (4), waist position (3), CoM (3)] where the stretch, or its
-        # current settle_time block once settled, began, and that block's start time
-        self._start_index = self.DeclareDiscreteState(np.zeros(11))
+        # [0:10] the pose the motion is measured from: where the stretch began, and once
+        # settled the mean pose of the last settle_time block; [10] the current block's
+        # start time; [11:21] the sum of the block's poses; [21] their number
+        self._start_index = self.DeclareDiscreteState(np.zeros(22))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("rest_state", self._rest_index)
 
@@ -81,6 +83,11 @@ class RestDetector(LeafSystem):
                     and turned < c.base_rotation
                     and np.linalg.norm(now[7:10] - start[7:10]) < c.com_translation)
 
+    @staticmethod
+    def _new_block(anchor: np.ndarray, now: np.ndarray, t: float) -> np.ndarray:
+        """The detector's second state group for a block that starts at t."""
+        return np.concatenate([anchor, [t], now, [1.0]])
+
     def _update(self, context, discrete_state) -> None:
         t = context.get_time()
         rest = context.get_discrete_state(self._rest_index).get_value().copy()
@@ -96,16 +103,21 @@ class RestDetector(LeafSystem):
             settle = self._config.settle_time - 1e-9
             if rest[REST["settled_at"]] < 0 and t - rest[REST["rest_since"]] >= settle:
                 rest[REST["settled_at"]] = t
-            if rest[REST["settled_at"]] >= 0 and t - start[10] >= settle:
-                # settled, and this block lasted settle_time: the next block is measured
-                # from here
-                discrete_state.get_mutable_vector(self._start_index).SetFromVector(
-                    np.append(now, t))
+            block = start.copy()
+            block[11:21] += now
+            block[21] += 1.0
+            if rest[REST["settled_at"]] >= 0 and t - block[10] >= settle:
+                # settled, and this block lasted settle_time: the next one is measured from
+                # its mean pose (a sway averages out, a creep moves the mean along)
+                mean = block[11:21] / block[21]
+                mean[:4] /= max(np.linalg.norm(mean[:4]), 1e-12)
+                block = self._new_block(mean, now, t)
+            discrete_state.get_mutable_vector(self._start_index).SetFromVector(block)
         else:  # moving, or a new impact: a new stretch starts here
             rest[REST["at_rest"]] = 0.0
             rest[REST["rest_since"]] = t
             rest[REST["settled_at"]] = -1.0
             discrete_state.get_mutable_vector(self._start_index).SetFromVector(
-                np.append(now, t))
+                self._new_block(now, now, t))
         rest[REST["impacts_seen"]] = impacts
         discrete_state.get_mutable_vector(self._rest_index).SetFromVector(rest)

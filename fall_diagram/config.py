@@ -117,6 +117,12 @@ class GainQpConfig(QpSolverConfig):
     # docs/reproduction.md, "A weight on B, heavier weights, and the whole suite at 3e7").
     # Not together with gain_change_weight.
     gain_fall_weight: float = 0.0
+    # w_j: weight of ||((K - K_prev) e + (B - B_prev) edot) / tau_max||^2 on the selected
+    # joints, the jump of each commanded PD torque at a tick against what the held gains
+    # give at the tick's errors (previous successful tick): the gains' change charged
+    # only in the direction that changes the torque now (beyond the paper; an ablation,
+    # off by default: docs/reproduction.md, "A weight on the torque's jump"); 0 = off.
+    torque_jump_weight: float = 0.0
     # Rows that keep the PD torque within the limits at the end of the hold too: with the
     # errors predicted one hold ahead, e + edot T and edot - qdd_prev T (qdd_prev: the
     # previous tick's accelerations), K e_T + B edot_T inside the torque box (beyond the

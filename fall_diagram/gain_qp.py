@@ -11,6 +11,7 @@ coefficients lambda, by solving the QP of eqs. (10)-(15):
        + w_lambda ||lambda||^2 + w_G (||K||^2 + ||B||^2)           eq. (14)
        + w_r (||K - K_prev||^2 + ||B - B_prev||^2)                 optional gain-rate term
        + w_t (||K - 2 K_prev + K_prev2||^2 + (the same for B))       optional curvature term
+       + w_j ||((K - K_prev) e_S + (B - B_prev) edot_S) / tau_max||^2  optional torque jump
     s.t. H_f qdd + C_f - (J^T G)_f lambda = 0                      unactuated rows of (10)
          H_S qdd + C_S - (J^T G)_S lambda = diag(e_S) K + diag(edot_S) B       (15)
          tau_lo_S <= diag(e_S) K + diag(edot_S) B <= tau_hi_S                  (12), (15)
@@ -489,6 +490,7 @@ class GainQp:
         self._gain_rate_cost(prog)
         self._gain_trend_cost(prog)
         self._gain_change_cost(prog)
+        self._torque_jump_cost(prog, ekS, ebS, eS, edS)
         if not prog.finite():
             return self._fail("nan_input", t0, program_built=built, program_id=prog.build_id)
         prog.push()
@@ -700,6 +702,25 @@ class GainQp:
             wt, wtb = wt * self._trend_scale, wtb * self._trend_scale
         self._gain_quadratic(prog, wt, wtb, np.clip(self.K_prev + dk, 0.0, self.k_max_S),
                              np.clip(self.B_prev + db, 0.0, self.b_max_S))
+
+    def _torque_jump_cost(self, prog, ekS, ebS, eS, edS) -> None:
+        """w_j ||((K - K_prev) e + (B - B_prev) edot) / tau_max||^2 on the selected
+        joints: the jump of each PD torque at this tick, against the torque the held gains
+        give at this tick's errors (the previous successful tick's gains)."""
+        wj = self.config.torque_jump_weight
+        if not (wj > 0 and self.K_prev is not None):
+            return
+        tn = np.maximum(np.abs(self.tau_hi_S), 1e-9)
+        a, c = ekS / tn, ebS / tn  # d(tau / tau_n)/dk, /db
+        held = (self.K_prev * eS + self.B_prev * edS) / tn
+        kc, bc = prog.k_cols, prog.b_cols
+        prog.Q[kc, kc] += 2.0 * wj * a * a
+        prog.Q[bc, bc] += 2.0 * wj * c * c
+        prog.Q[kc, bc] += 2.0 * wj * a * c
+        prog.Q[bc, kc] += 2.0 * wj * a * c
+        prog.bq[prog.var("k")] -= 2.0 * wj * a * held
+        prog.bq[prog.var("b")] -= 2.0 * wj * c * held
+        prog.c0 += float(wj * np.sum(held * held))
 
     def _gain_change_cost(self, prog) -> None:
         """w_c sum(|K - K_prev| / K_n + |B - B_prev| / B_n) through the slacks dk, db of

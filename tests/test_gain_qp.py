@@ -569,6 +569,33 @@ def test_gain_rate_term_pulls_towards_previous_gains():
     assert d_sticky < 0.5 * d_free
 
 
+@pytest.mark.parametrize("formulation", ["full", "reduced"])
+def test_torque_jump_term_keeps_the_torque_the_held_gains_give(formulation):
+    """`torque_jump_weight` charges ((K - K_prev) e + (B - B_prev) edot) / tau_max at the
+    tick's errors: heavy, the second tick's selected torques stay near what the first
+    tick's gains give at the second tick's errors (a quarter of the jump without the term
+    here: the equation of motion and the contact rows hold the rest), while the gains
+    may still move along K e + B edot = const."""
+    a = biped_case(seed=6)
+    b = biped_case(a.plant, seed=7)
+    plant = a.plant
+    acts = [plant.get_joint_actuator(JointActuatorIndex(i)) for i in range(plant.num_actuators())]
+    names = [x.joint().name() for x in acts]
+    iS = np.array([names.index(n) for n in b.selected])
+    qa, va = actuated_qv(plant, b.ctx)
+    e, ed = (b.q_ref - qa)[iS], (b.v_ref - va)[iS]
+
+    def jump(**kw):
+        sa, sb = _two_ticks(a, b, formulation=formulation, **kw)
+        held = sa.K_S * e + sa.B_S * ed
+        return np.abs(sb.tau_S - held).max(), np.abs(sb.K_S - sa.K_S).max()
+
+    free, _ = jump()
+    held, _ = jump(torque_jump_weight=1e6)
+    assert free > 1.0  # the two states want different torques (N m)
+    assert held < 0.3 * free, (held, free)
+
+
 def test_damping_rate_weight_holds_b_and_leaves_k_to_the_gain_rate_weight():
     """`damping_rate_weight` weighs B's change alone: with it 100 x the K weight, B moves
     less between two ticks than with one weight for both, and K moves more (the torque's

@@ -54,3 +54,22 @@ out_of_suite:
       push_force: {uniform: [150.0, 300.0]}
       obstacle_distance: {uniform: [0.25, 0.9]}
       obstacle_height: {uniform: [0.5, 1.0]}
+# Its walls alone, adaptive, for the lean option (docs/reproduction.md, "Falls outside the
+# suite"; the same falls as above):
+#   fall-diagram sweep benchmarks/campaigns/out_of_suite.yaml --campaign walls --workers 2 \
+#       --set controller.adaptive.stance.lean=true --out out/oos_walls_lean
+walls:
+  methods: [adaptive]
+  duration: 7.0
+  run_time_limit: 600.0
+  families:
+  - name: walls_oos
+    scenario: {file: ../../scenarios/fall_wall.yaml}
+    obstacle: {size: [0.1, 3.0, 2.0], landing_faces: [back], color: [0.7, 0.7, 0.75, 1.0]}
+    samples: 20
+    seed: 103
+    random:
+      push_azimuth_deg: {uniform: [-180.0, 180.0]}
+      push_force: {uniform: [150.0, 300.0]}
+      obstacle_distance: {uniform: [0.4, 1.2]}
+      obstacle_bearing_deg: {uniform: [-45.0, 45.0]}

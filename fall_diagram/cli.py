@@ -90,6 +90,11 @@ def _f(value, spec: str = ".3f", unit: str = "") -> str:
     return f"{value:{spec}}{unit}"
 
 
+def _first_failure(t) -> str:
+    """" (the first at 0.512 s)" after a QP's failure count, or nothing without one."""
+    return "" if t is None else f" (the first at {t:.3f} s)"
+
+
 def _summary(m: dict) -> str:
     imp = m.get("impact_time_s")
     if imp is None:
@@ -144,7 +149,8 @@ def _summary(m: dict) -> str:
                          f"{_f(m.get('impact_spread_s'))} s")
         if "preimpact_qp_ticks" in m:
             lines.append(f"  pre-impact QP: {m['preimpact_qp_ticks']} ticks, "
-                         f"{m['preimpact_qp_failures']} failures, "
+                         f"{m['preimpact_qp_failures']} failures"
+                         + _first_failure(m.get("preimpact_qp_first_failure_s")) + ", "
                          f"{m['preimpact_qp_limits_relaxed']} with limits relaxed "
                          f"({m.get('preimpact_qp_ticks_to_landing')} and "
                          f"{m.get('preimpact_qp_limits_relaxed_to_landing')} up to the "
@@ -155,7 +161,8 @@ def _summary(m: dict) -> str:
         if m.get("qp_ticks"):
             lines.append(
                 f"  QP: {m['qp_ticks']} ticks ({m.get('qp_guard_ticks', 0)} by the torque guard), "
-                f"{m['qp_failures']} failures, solve median "
+                f"{m['qp_failures']} failures" + _first_failure(m.get("qp_first_failure_s"))
+                + f", solve median "
                 f"{_f(m['qp_solve_ms_median'])} ms, tick median {_f(m['qp_tick_ms_median'])} ms")
         else:
             lines.append("  QP: no ticks (no impact)")

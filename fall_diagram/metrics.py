@@ -16,7 +16,7 @@ from fall_diagram.layouts import (
     landing_layout,
 )
 from fall_diagram.support import convex_hull_2d, signed_distance_outside
-from fall_diagram.systems.adaptive_controller import qp_status_metrics
+from fall_diagram.systems.adaptive_controller import first_failure_time, qp_status_metrics
 from fall_diagram.tasks import reachable_orientation_target
 
 # A joint is "at its limit" when closer than this to a position limit (rad): the mechanical
@@ -173,6 +173,8 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
         pre = status[-1]
         m["preimpact_qp_ticks"] = int(PREIMPACT_STATUS.get(pre, "ticks"))
         m["preimpact_qp_failures"] = int(PREIMPACT_STATUS.get(pre, "failures"))
+        m["preimpact_qp_first_failure_s"] = first_failure_time(
+            logs.get("t_preimpact_status"), PREIMPACT_STATUS.get(status, "failures"))
         m["preimpact_qp_limits_relaxed"] = int(PREIMPACT_STATUS.get(pre, "limits_relaxed"))
         ticks = PREIMPACT_STATUS.get(status, "ticks")
         rows = np.flatnonzero(np.diff(np.concatenate([[0.0], ticks])) > 0)
@@ -187,13 +189,15 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
     m["landed_standing"] = landed_standing(m)
     # The stance's keys are in every run's metrics (a campaign's table has one set of
     # columns): no stance controller, or none that started, is None / 0.
-    m.update(flight_qp_ticks=0, flight_qp_failures=0)
+    m.update(flight_qp_ticks=0, flight_qp_failures=0, flight_qp_first_failure_s=None)
     if "flight_status" in logs and len(logs["flight_status"]):
         fl = logs["flight_status"][-1]
         m["flight_qp_ticks"] = int(FLIGHT_STATUS.get(fl, "ticks"))
         m["flight_qp_failures"] = int(FLIGHT_STATUS.get(fl, "failures"))
+        m["flight_qp_first_failure_s"] = first_failure_time(
+            logs.get("t_flight_status"), FLIGHT_STATUS.get(logs["flight_status"], "failures"))
     m.update(stance_started_s=None, stance_ended_by_impact=None, stance_qp_ticks=0,
-             stance_qp_failures=0, stance_airborne_ticks=0)
+             stance_qp_failures=0, stance_airborne_ticks=0, stance_qp_first_failure_s=None)
     if "stance_status" in logs and len(logs["stance_status"]):
         st = logs["stance_status"][-1]
         started = STANCE_STATUS.get(st, "started_at")
@@ -202,6 +206,8 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
             m["stance_ended_by_impact"] = bool(STANCE_STATUS.get(st, "ended") > 0.5)
         m["stance_qp_ticks"] = int(STANCE_STATUS.get(st, "ticks"))
         m["stance_qp_failures"] = int(STANCE_STATUS.get(st, "failures"))
+        m["stance_qp_first_failure_s"] = first_failure_time(
+            logs.get("t_stance_status"), STANCE_STATUS.get(logs["stance_status"], "failures"))
         m["stance_airborne_ticks"] = int(STANCE_STATUS.get(st, "airborne_ticks"))
     # the adaptive recovery after the absorption: its first start and how many motors
     m.update(recovery_started_s=None, recovered_motors=0)

@@ -75,6 +75,11 @@ def test_infeasible_qp_falls_back_and_the_run_completes():
     status = r.logs["qp_status"]
     failed = rows[QP_STATUS.get(status[rows], "success") == 0]
     assert len(failed) == m["qp_failures"]
+    # the first failed tick is named, at or after the impact that starts the QP
+    assert m["qp_first_failure_s"] == pytest.approx(r.logs["t_qp_status"][failed[0]])
+    assert m["qp_first_failure_s"] >= m["impact_time_s"]
+    from fall_diagram.cli import _summary
+    assert f"failures (the first at {m['qp_first_failure_s']:.3f} s)" in _summary(m)
     legs = r.fall.robot.chains["right_leg"] + r.fall.robot.chains["left_leg"]
     for k in failed:
         np.testing.assert_array_equal(r.logs["kp"][k, legs], r.logs["kp"][k - 1, legs])

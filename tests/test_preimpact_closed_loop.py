@@ -174,6 +174,10 @@ def test_failing_preimpact_qp_holds_references_and_the_fall_goes_on():
     rows = np.flatnonzero(np.diff(np.concatenate([[0.0], ticks])) > 0)
     failed = rows[PREIMPACT_STATUS.get(pre[rows], "success") == 0]
     assert len(failed) == m["preimpact_qp_failures"]
+    # the first failed tick is named: the fall's detection, not the start of the run
+    assert m["preimpact_qp_first_failure_s"] == pytest.approx(
+        r.logs["t_preimpact_status"][failed[0]])
+    assert m["preimpact_qp_first_failure_s"] >= m["detection_time_s"]
     q_ref = r.logs["q_ref"]
     for k in failed[1:]:
         np.testing.assert_array_equal(q_ref[k], q_ref[k - 1])

@@ -546,6 +546,15 @@ class AdaptiveGains(GainController):
         return np.array([p_support[0], p_support[1], kinematics.com()[2]])
 
 
+def first_failure_time(t, failures) -> float | None:
+    """The time of the first logged sample whose failure counter is above zero (a QP's
+    first failed tick), or None: the tick a user looks at first."""
+    if t is None or not len(failures):
+        return None
+    failed = np.flatnonzero(np.asarray(failures) > 0)
+    return float(np.asarray(t)[failed[0]]) if len(failed) else None
+
+
 def qp_status_metrics(logs: dict[str, np.ndarray]) -> dict:
     """QP metrics from the logged qp_status (one row per plant step)."""
     s = logs["qp_status"]
@@ -556,6 +565,8 @@ def qp_status_metrics(logs: dict[str, np.ndarray]) -> dict:
     m = {
         "qp_ticks": int(ticks[-1]) if len(ticks) else 0,
         "qp_failures": int(QP_STATUS.get(s[-1], "failures")) if len(s) else 0,
+        "qp_first_failure_s": first_failure_time(logs.get("t_qp_status"),
+                                                 QP_STATUS.get(s, "failures")),
         "qp_guard_ticks": int(QP_STATUS.get(s[-1], "guard_ticks")) if len(s) else 0,
     }
 

@@ -10,6 +10,7 @@ import importlib.util
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -19,11 +20,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+import fall_diagram
 from conftest import REPO
 from fall_diagram.campaign.engines import LocalEngine
 from fall_diagram.campaign.runner import CRASHED, DIVERGED, ERROR, OK, TIMEOUT
 from fall_diagram.campaign.spec import CampaignError, load_campaign
-from fall_diagram.campaign.sweep import run_campaign
+from fall_diagram.campaign.sweep import run_campaign, source_hash
 from fall_diagram.metrics import is_timing_key
 from fall_diagram.scenario import load_scenario
 
@@ -87,6 +89,9 @@ def test_smoke_campaign_has_a_row_per_run(smoke_local):
     cli("report", smoke_local)
     text = report.read_text()
     assert "## Family `pushes`" in text and "| adaptive |" in text
+    # the code the campaign ran is named even where git cannot name it
+    source = json.loads((smoke_local / "manifest.json").read_text())["versions"]["source"]
+    assert source == source_hash() and f"(source hash {source})" in text.split("\n## ")[0]
     # the adaptive runs' gain metrics, one row per family with gains: the drop's row
     gains = text.split("## Adaptive gains")[1].split("## The pre-impact stage")[0]
     # the falls with a pre-impact stage, per family and method: the push's and the wall's
@@ -109,6 +114,17 @@ def test_smoke_campaign_has_a_row_per_run(smoke_local):
         assert "Note: runs copied from elsewhere" in report.read_text().split("## All runs")[0]
     finally:
         manifest.write_text(original)
+
+
+def test_the_source_hash_names_the_code_in_a_copied_tree(tmp_path):
+    """A copy of the package without git has the same hash; one changed line changes it."""
+    package = Path(fall_diagram.__file__).resolve().parent
+    copy = tmp_path / "fall_diagram"
+    shutil.copytree(package, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert source_hash(copy) == source_hash()
+    metrics = copy / "metrics.py"
+    metrics.write_text(metrics.read_text() + "\n# a local change\n")
+    assert source_hash(copy) != source_hash()
 
 
 def test_a_campaign_run_is_the_same_as_fall_diagram_run(smoke_local, tmp_path):

@@ -330,7 +330,8 @@ def write_report(out: Path, markdown: Path | None = None) -> Path:
             f"{manifest.get('workers', '?')} workers; wall time of its sessions "
             + (f"{wall / 60:.1f} min" if wall else "?")
             + f"; drake {v.get('drake', '?')}, Python {v.get('python', '?')}, code "
-            f"{v.get('code') or '?'}. Made by "
+            f"{v.get('code') or '?'}"
+            + (f" (source hash {v['source']})" if v.get("source") else "") + ". Made by "
             f"`fall-diagram sweep {manifest.get('campaign_file', '?')} --workers "
             f"{manifest.get('workers', '?')}`; rebuild with `fall-diagram report {out}"
             + (f" --out {report}" if markdown is not None else "") + "`.\n",

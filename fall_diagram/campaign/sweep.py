@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime
+import hashlib
 import platform
 import subprocess
 import sys
@@ -60,10 +61,23 @@ def code_version() -> str | None:
         return None
 
 
+def source_hash(root: Path | None = None) -> str:
+    """The first 12 hex digits of a SHA-256 over the package's Python files (path and
+    content, in path order): names the code a campaign ran where git cannot (a copied
+    tree, a wheel), and tells two dirty checkouts apart."""
+    root = Path(__file__).resolve().parents[1] if root is None else Path(root)
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode() + b"\0")
+        h.update(path.read_bytes() + b"\0")
+    return h.hexdigest()[:12]
+
+
 def versions() -> dict:
     from importlib.metadata import PackageNotFoundError, version
 
-    out = {"python": platform.python_version(), "code": code_version()}
+    out = {"python": platform.python_version(), "code": code_version(),
+           "source": source_hash()}
     for package in ("drake", "numpy", "fall_diagram", "ray"):
         try:
             out[package] = version(package)

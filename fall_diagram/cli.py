@@ -315,7 +315,13 @@ def main(argv: list[str] | None = None) -> int:
             raise ScenarioError("--retry-failed needs --resume")
         return COMMANDS[args.command](args)
     except (ScenarioError, OutputError, EngineError, FileNotFoundError) as e:
-        print(f"fall-diagram: error: {e}", file=sys.stderr)
+        message = str(e)
+        if isinstance(e, ScenarioError) and args.command in ("run", "compare") \
+                and not message.startswith(str(args.file)):
+            # an error found while building the diagram (an unknown joint, a model that
+            # Drake cannot load) names the scenario file too, as the loader's errors do
+            message = f"{args.file}: {message}"
+        print(f"fall-diagram: error: {message}", file=sys.stderr)
         return 2
     except SimulationError as e:  # one line, no traceback
         print(f"fall-diagram: error: {e}", file=sys.stderr)

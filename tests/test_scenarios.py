@@ -187,16 +187,21 @@ def test_several_scenarios_need_a_name(tmp_path):
         load_scenario(path, "c")
 
 
-def test_cli_error_is_one_line_without_traceback(tmp_path):
-    path = write(tmp_path, "s:\n  durration: 1.0\n")
+@pytest.mark.parametrize("text, named", [
+    ("s:\n  durration: 1.0\n", "durration"),  # found by the loader
+    ("s:\n  initial: {joint_positions: {R_KNE_P: 0.3}}\n", "R_KNE_P"),  # by the builder
+])
+def test_cli_error_is_one_line_without_traceback(tmp_path, text, named):
+    path = write(tmp_path, text)
     proc = subprocess.run(
-        [sys.executable, "-m", "fall_diagram.cli", "run", str(path)],
+        [sys.executable, "-m", "fall_diagram.cli", "run", str(path), "--out", str(tmp_path),
+         "--no-recording"],  # Drake's Meshcat prints its own line
         capture_output=True, text=True, cwd=REPO,
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().count("\n") == 0
-    assert "durration" in proc.stderr and str(path) in proc.stderr
+    assert named in proc.stderr and str(path) in proc.stderr
 
 
 def test_missing_scenario_file():

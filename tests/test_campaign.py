@@ -274,6 +274,12 @@ def test_local_engine_kills_a_stuck_run_and_survives_a_crash():
     ("c:\n  families:\n  - {name: f, scenario: {file: ../drop_1m.yaml}, set: {obstacle_distance: 1.0}}\n",
      "needs the family's 'obstacle'"),
     ("c:\n  duration: soon\n", "field 'duration': expected a number"),
+    # a negative magnitude would turn the fall round without a word
+    ("c:\n  families:\n  - {name: f, scenario: {file: ../push_forward.yaml},\n"
+     "     grid: {push_azimuth_deg: [90.0], push_force: [-250.0]}}\n",
+     "push_force is a magnitude, must be >= 0"),
+    ("c:\n  families:\n  - {name: f, scenario: {file: ../drop_1m.yaml}, set: {base_speed: -0.2}}\n",
+     "base_speed is a magnitude"),
 ])
 def test_bad_campaign_files_give_one_line(tmp_path, text, expected):
     path = tmp_path / "bad.yaml"

@@ -65,6 +65,16 @@ def _set_component(field: str, index: int, size: int):
     return apply
 
 
+def _magnitude(ctx: Context, name: str, default: float | None = None) -> float:
+    """A magnitude (a speed, a force, a distance) paired with a direction: a negative one
+    would turn the fall round without a word, so it is an error."""
+    value = float(ctx.values[name] if default is None else ctx.values.get(name, default))
+    if not value >= 0.0:  # also NaN
+        raise ValueError(f"{name} is a magnitude, must be >= 0 (got {value}); "
+                         "turn the direction instead")
+    return value
+
+
 def _tilt(raw, value, ctx):
     # the waist's z axis leans by `base_tilt` towards the horizontal direction
     # `base_tilt_azimuth_deg`; the yaw of the base scenario is kept
@@ -83,7 +93,7 @@ def _tilt(raw, value, ctx):
 def _horizontal_velocity(raw, value, ctx):
     if "base_speed" not in ctx.values:
         raise ValueError("base_velocity_azimuth_deg needs base_speed")
-    speed = float(ctx.values["base_speed"])
+    speed = _magnitude(ctx, "base_speed")
     azimuth = math.radians(float(ctx.values.get("base_velocity_azimuth_deg", 0.0)))
     v = _vector(_sub(raw, "initial"), "base_velocity", [0.0, 0.0, 0.0])
     v[0], v[1] = speed * math.cos(azimuth), speed * math.sin(azimuth)
@@ -119,7 +129,7 @@ def _push_force(raw, value, ctx):
     azimuth = (math.radians(float(ctx.values["push_azimuth_deg"]))
                if "push_azimuth_deg" in ctx.values else
                (math.atan2(f[1], f[0]) if old > 0 else 0.0))
-    magnitude = float(ctx.values.get("push_force", old))
+    magnitude = _magnitude(ctx, "push_force", old)
     push["force"] = [magnitude * math.cos(azimuth), magnitude * math.sin(azimuth), f[2]]
 
 
@@ -159,7 +169,7 @@ def _obstacle(raw, value, ctx):
         raise ValueError("needs the family's 'obstacle' (the box to place)")
     if "obstacle_distance" not in ctx.values:
         raise ValueError("the obstacle parameters need obstacle_distance")
-    distance = float(ctx.values["obstacle_distance"])
+    distance = _magnitude(ctx, "obstacle_distance")
     bearing = math.radians(float(ctx.values.get("obstacle_bearing_deg", 0.0)))
     azimuth = (push_azimuth_rad(raw) or 0.0) + bearing
     size = [float(v) for v in o.size]

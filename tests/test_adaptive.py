@@ -102,10 +102,11 @@ class SensorFault(AdaptiveGains):
 
 
 def test_nan_state_is_a_counted_failure_that_holds_the_last_gains(monkeypatch):
+    from pydrake.systems.analysis import Simulator
+
     import fall_diagram.diagram
     from fall_diagram.diagram import MakeFallDiagram
     from fall_diagram.simulate import collect_logs
-    from pydrake.systems.analysis import Simulator
 
     monkeypatch.setattr(fall_diagram.diagram, "AdaptiveGains", SensorFault)
     fall = MakeFallDiagram(drop_scenario(0.7, PAPER_QP), method="adaptive")

@@ -15,7 +15,6 @@ def tilted_run(method: str, flight: bool, duration: float):
     and sideways: with the posture held, one heel lands first, 8 cm behind where the CoM
     can be caught."""
     from conftest import drop_scenario
-
     from fall_diagram.simulate import run
 
     s = drop_scenario(duration)  # the paper's drop posture
@@ -86,7 +85,6 @@ def test_upright_drop_at_rest_is_unchanged():
     """Released upright at rest, the soles are at their targets: the flight QP runs and asks
     for nothing, so the paper's drop is the same with and without it."""
     from conftest import drop_scenario
-
     from fall_diagram.simulate import run
 
     on = run(drop_scenario(0.7), "stiff", record=False)

@@ -22,7 +22,6 @@ from fall_diagram.landing import (
     plan_landing_from_points,
     surface_touched,
 )
-
 from fall_diagram.layouts import FALL_STATE, LANDING_HAND  # noqa: E402
 from fall_diagram.systems.kinematics import Kinematics  # noqa: E402
 

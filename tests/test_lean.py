@@ -4,8 +4,8 @@ robot in its initial posture. The closed-loop lean is in test_preimpact_closed_l
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
 
+from conftest import SCENARIOS
 from fall_diagram.diagram import MakeFallDiagram, initial_state
 from fall_diagram.landing import Surface
 from fall_diagram.scenario import load_scenario

@@ -24,9 +24,9 @@ from fall_diagram.preimpact_qp import (
 )
 from fall_diagram.robot import make_parser
 from fall_diagram.tasks import (
+    Plane,
     PostureTask,
     RelativeDistanceTask,
-    Plane,
     SurfacePositionTask,
     VectorOrientationTask,
     vector_orientation_targets,

@@ -8,6 +8,7 @@ import subprocess
 import tempfile
 
 import pytest
+
 from conftest import drop_scenario
 
 

@@ -47,7 +47,9 @@ CELLS = (
 )
 
 
-def _set(scenario, key: str, value) -> None:
+def set_field(scenario, key: str, value) -> None:
+    """Sets a dotted field ("plant.time_step") of a loaded Scenario (also used by
+    setting_variants.py)."""
     obj = scenario
     *path, last = key.split(".")
     for part in path:
@@ -64,7 +66,7 @@ def _one(job):
     s.duration = duration
     s.recording.enabled = False
     for k, v in changes.items():
-        _set(s, k, v)
+        set_field(s, k, v)
     try:
         m = run(s, method, record=False).metrics
     except Exception as e:  # a run that diverges is a result of its cell

@@ -22,6 +22,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 ROOT = Path(__file__).resolve().parents[1]
+
+from impact_sensitivity import set_field  # noqa: E402 - this folder's script
+
 SCENARIOS = ("drop_1m", "push_forward")
 
 # (cell, {dotted scenario field: value}); the first cell is the scenario file as it is
@@ -36,14 +39,6 @@ CELLS = (
 )
 
 
-def _set(scenario, key: str, value) -> None:
-    obj = scenario
-    *path, last = key.split(".")
-    for part in path:
-        obj = getattr(obj, part)
-    setattr(obj, last, value)
-
-
 def _one(job):
     scenario, cell, changes, method = job
     from fall_diagram.scenario import load_scenario, validate_scenario
@@ -52,7 +47,7 @@ def _one(job):
     path = ROOT / "scenarios" / f"{scenario}.yaml"
     s = load_scenario(path)
     for k, v in changes.items():
-        _set(s, k, v)
+        set_field(s, k, v)
     try:
         validate_scenario(s, f"{path} with {changes}")
         m = run(s, method, record=False).metrics

@@ -13,7 +13,9 @@ fraction of the gain reversals that come within `--near` s after a contact chang
 from the same fall's stiff run over the same joints and times, its commanded torque's
 reversals and its contact changes; the joint's velocity reversals in both runs (its own
 motion), and the share of the gain reversals at a tick where the set of gains at a bound
-changes (or at the next), against that share by chance. Then the gains' reversals counted with hysteresis: a
+changes (or at the next), against that share by chance; the sign changes of B's regressor
+(the velocity error, -v after the impact) from tick to tick, and the share of B's turns at
+one (Fig. 5's rule: B >= 0 falls when the velocity turns). Then the gains' reversals counted with hysteresis: a
 turn after a swing of at least 1, 5, 10 or 25 % of the gain's bound (the metric ignores
 single steps below 1 %, which is not the same thing: many small steps in a row count).
 Medians over the joints of a run, then over the runs of a family (the metrics' way).
@@ -119,13 +121,24 @@ def run_stats(run: Path, near: float) -> dict | None:
         at_switch = (float(np.mean(switch[gain_turns] | switch[gain_turns + 1]))
                      if len(gain_turns) else np.nan)
         p_switch = float(np.mean(switch[1:-1]))
+        # the sign of B's regressor, the velocity error edot = v_ref - v = -v after the
+        # impact: B >= 0 cannot push against a turned velocity, so a B carrying torque
+        # must fall when edot changes sign (the paper's Fig. 5); B's turns at a tick where
+        # that sign changes (or at the next), against that share by chance
+        v_ticks = logs["state"][rows, v_col]
+        flip = np.concatenate([[False], v_ticks[1:] * v_ticks[:-1] < 0.0, [False]])
+        b_at_flip = (float(np.mean(flip[b_turns] | flip[b_turns + 1]))
+                     if len(b_turns) else np.nan)
+        p_flip = float(np.mean(flip[1:-1]))
         swings = [swing_reversals(kp[rows, j], h * gains.k_max[j]) / duration for h in SWINGS]
         swings += [swing_reversals(kd[rows, j], h * gains.b_max[j]) / duration for h in SWINGS]
         per_joint.append((len(k_turns) / duration, len(b_turns) / duration,
                           len(tau_turns) / duration, len(changed) / duration,
                           float(np.mean(after)) if after else np.nan, duration,
                           s_tau, s_contacts, *swings, v_turns / duration, s_v,
-                          at_switch, 1.0 - (1.0 - p_switch) ** 2))
+                          at_switch, 1.0 - (1.0 - p_switch) ** 2,
+                          np.count_nonzero(flip) / duration, b_at_flip,
+                          1.0 - (1.0 - p_flip) ** 2))
     if not per_joint:
         return None
     a = np.array(per_joint)
@@ -135,8 +148,10 @@ def run_stats(run: Path, near: float) -> dict | None:
             "stiff_contacts": np.nanmedian(a[:, 7]),
             **{f"K{h}": np.median(a[:, 8 + i]) for i, h in enumerate(SWINGS)},
             **{f"B{h}": np.median(a[:, 8 + len(SWINGS) + i]) for i, h in enumerate(SWINGS)},
-            "v": np.median(a[:, -4]), "stiff_v": np.nanmedian(a[:, -3]),
-            "at_switch": np.nanmedian(a[:, -2]), "switch_chance": np.nanmedian(a[:, -1])}
+            "v": np.median(a[:, -7]), "stiff_v": np.nanmedian(a[:, -6]),
+            "at_switch": np.nanmedian(a[:, -5]), "switch_chance": np.nanmedian(a[:, -4]),
+            "edot_flips": np.median(a[:, -3]), "b_at_flip": np.nanmedian(a[:, -2]),
+            "flip_chance": np.nanmedian(a[:, -1])}
 
 
 def main() -> None:
@@ -164,7 +179,11 @@ def main() -> None:
         motion_rows.append(f"- {family}: {med['v']:.1f} / {med['stiff_v']:.1f}; gain turns at "
                            f"a change of the gains at a bound (that tick or the next) "
                            f"{med['at_switch'] * 100:.0f} % (by chance "
-                           f"{med['switch_chance'] * 100:.0f} %)")
+                           f"{med['switch_chance'] * 100:.0f} %); the velocity's sign "
+                           f"changes from tick to tick {med['edot_flips']:.1f} times per "
+                           f"second, and {med['b_at_flip'] * 100:.0f} % of B's turns come at "
+                           f"such a change, that tick or the next (by chance "
+                           f"{med['flip_chance'] * 100:.0f} %)")
         swing_rows.append(f"| {family} | " + " | ".join(
             f"{med[f'K{h}']:.1f} / {med[f'B{h}']:.1f}" for h in SWINGS) + " |")
     print("\nThe joints' own motion, velocity reversals per second (steps above "

@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -92,6 +93,10 @@ def test_smoke_campaign_has_a_row_per_run(smoke_local):
     # the code the campaign ran is named even where git cannot name it
     source = json.loads((smoke_local / "manifest.json").read_text())["versions"]["source"]
     assert source == source_hash() and f"(source hash {source})" in text.split("\n## ")[0]
+    # and the command that made it, with the options the manifest records (no logs kept)
+    made_by = text.split("Made by `")[1].split("`")[0]
+    assert made_by.startswith("fall-diagram sweep ") and "--campaign smoke" in made_by
+    assert "--keep-logs" not in made_by and f"--out {smoke_local}" in made_by
     # the adaptive runs' gain metrics, one row per family with gains: the drop's row
     gains = text.split("## Adaptive gains")[1].split("## The pre-impact stage")[0]
     # the falls with a pre-impact stage, per family and method: the push's and the wall's
@@ -114,6 +119,24 @@ def test_smoke_campaign_has_a_row_per_run(smoke_local):
         assert "Note: runs copied from elsewhere" in report.read_text().split("## All runs")[0]
     finally:
         manifest.write_text(original)
+
+
+def test_kept_logs_and_the_report_names_the_sweep_options(tmp_path):
+    """--keep-logs writes each run's log (its states, enough to trace the fall), and the
+    report's "Made by" line gives back the options that made the folder."""
+    out = tmp_path / "kept"
+    cli("sweep", SMOKE, "--workers", 1, "--limit", 1, "--methods", "adaptive", "--set",
+        "controller.adaptive.qp.gain_weight=2.0e-6", "--keep-logs", "--out", out)
+    (run,) = list((out / "runs").iterdir())
+    assert run.name.endswith("-adaptive")
+    with np.load(run / "log.npz") as z:
+        assert z["state"].shape[0] == len(z["t"]) > 100 and np.isfinite(z["state"]).all()
+    made_by = (out / "report.md").read_text().split("Made by `")[1].split("`")[0]
+    assert ("--methods adaptive --set controller.adaptive.qp.gain_weight=2.0e-06 "
+            "--keep-logs") in made_by
+    # the line's --set value reads back as the number it was
+    scenario = load_scenario(run / "scenario.yaml")
+    assert scenario.controller.adaptive.qp.gain_weight == 2.0e-6
 
 
 def test_the_source_hash_names_the_code_in_a_copied_tree(tmp_path):

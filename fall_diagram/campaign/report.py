@@ -15,6 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+import yaml  # noqa: E402
 
 from fall_diagram.campaign import store  # noqa: E402
 from fall_diagram.campaign.runner import OK  # noqa: E402
@@ -307,6 +308,26 @@ def _drop_height(df: pd.DataFrame, family: str, path: Path) -> Path:
     return path
 
 
+
+def _yaml_value(value) -> str:
+    """A --set value as YAML that reads back as the same value (2e-06 would be a string)."""
+    text = yaml.safe_dump(value, default_flow_style=True).strip()
+    return text.removesuffix("...").strip()
+
+
+def _sweep_options(manifest: dict) -> str:
+    """The `fall-diagram sweep` options a campaign folder's manifest records beyond the
+    file and the workers: the campaign's name, --methods, --set, --keep-logs."""
+    overrides = manifest.get("overrides") or {}
+    text = f" --campaign {manifest['campaign']}" if manifest.get("campaign") else ""
+    if overrides.get("methods"):
+        text += " --methods " + ",".join(overrides["methods"])
+    for key, value in (overrides.get("set") or {}).items():
+        text += f" --set {key}={_yaml_value(value)}"
+    if any(s.get("keep_logs") for s in manifest.get("sessions", [])):
+        text += " --keep-logs"
+    return text
+
 def write_report(out: Path, markdown: Path | None = None) -> Path:
     """Writes the report of the campaign folder `out` from out/results.parquet: to
     out/report.md with its plots beside it, or to `markdown` with its plots in a folder
@@ -333,7 +354,8 @@ def write_report(out: Path, markdown: Path | None = None) -> Path:
             f"{v.get('code') or '?'}"
             + (f" (source hash {v['source']})" if v.get("source") else "") + ". Made by "
             f"`fall-diagram sweep {manifest.get('campaign_file', '?')} --workers "
-            f"{manifest.get('workers', '?')}`; rebuild with `fall-diagram report {out}"
+            f"{manifest.get('workers', '?')}"
+            + _sweep_options(manifest) + f" --out {out}`; rebuild with `fall-diagram report {out}"
             + (f" --out {report}" if markdown is not None else "") + "`.\n",
             "Cells give median / 90th percentile / max over the runs that finished. "
             "\"toppled\" counts feet-first landings only (torso tilt above 1 rad at the end); "

@@ -117,7 +117,8 @@ def run_campaign(campaign: Campaign, out: Path, engine, *, resume: bool = False,
     })
     manifest.setdefault("sessions", []).append({
         "started": datetime.datetime.now().isoformat(timespec="seconds"),
-        "runs_to_do": len(todo), "skipped_finished": len(runs) - len(todo)})
+        "runs_to_do": len(todo), "skipped_finished": len(runs) - len(todo),
+        "keep_logs": bool(keep_logs)})
     store.write_manifest(out, manifest)
     progress = Progress(len(runs), len(runs) - len(todo), stream)
     if stream is not None:

@@ -93,41 +93,56 @@ def hand_rows(run: Path, robot, ctx) -> list[dict]:
     return rows
 
 
+def family_rows(folder: Path, family: str, method: str, row_fn) -> list[dict]:
+    """The rows `row_fn(run, robot, ctx)` gives (a list of dicts, or one dict, or None) for
+    every run of one family and method of a campaign folder that kept its log; the robot
+    is built once, from the first such run's scenario (also torso_turn_time.py)."""
+    rows, robot, ctx = [], None, None
+    for run in sorted((folder / "runs").glob(f"{family}-*-{method}")):
+        if not (run / "log.npz").exists():
+            continue
+        if robot is None:
+            robot = MakeFallDiagram(load_scenario(run / "scenario.yaml"), method=method).robot
+            ctx = robot.plant.CreateDefaultContext()
+        got = row_fn(run, robot, ctx)
+        rows += got if isinstance(got, list) else [got] if got is not None else []
+    return rows
+
+
+def split_rows(rows: list[dict], key: str, at: float, unit: str):
+    """(label, rows) for the rows with `key` at most `at`, then above it (empty ones left
+    out): the medians of a table split at a target."""
+    for label, keep in ((f"<= {at:g} {unit}", lambda r: r[key] <= at),
+                        (f"> {at:g} {unit}", lambda r: r[key] > at)):
+        sel = [r for r in rows if keep(r)]
+        if sel:
+            yield label, sel
+
+
+def median(rows: list[dict], key: str) -> float:
+    return float(np.nanmedian([r[key] for r in rows]))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("dir", type=Path)
     p.add_argument("--families", default="walls,tables")
     p.add_argument("--method", default="adaptive")
     args = p.parse_args()
-    robot = None
     print("| family | hands | to BIP | window (s) | shoulder pitch at its limit (share of the "
           "window) | any shoulder or elbow joint at its limit | shoulder pitch peak |v| / "
           "v_max | shoulder pitch rotation / (v_max x window) | angle left to the BIP at the "
           "contact (rad) | hands short even with the pitch at v_max over the whole window |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for family in args.families.split(","):
-        rows = []
-        for run in sorted((args.dir / "runs").glob(f"{family}-*-{args.method}")):
-            if not (run / "log.npz").exists():
-                continue
-            if robot is None:
-                robot = MakeFallDiagram(load_scenario(run / "scenario.yaml"),
-                                        method=args.method).robot
-                ctx = robot.plant.CreateDefaultContext()
-            rows += hand_rows(run, robot, ctx)
-        for label, keep in (("<= 0.15 m", lambda r: r["to_bip"] <= 0.15),
-                            ("> 0.15 m", lambda r: r["to_bip"] > 0.15)):
-            sel = [r for r in rows if keep(r)]
-            if not sel:
-                continue
-
-            def med(key, sel=sel):
-                return float(np.median([r[key] for r in sel]))
-            print(f"| {family} | {len(sel)} | {label} | {med('window'):.3f} | "
-                  f"{med('pitch_at_limit') * 100:.0f} % | {med('any_at_limit') * 100:.0f} % | "
-                  f"{med('pitch_peak'):.2f} | {med('pitch_used'):.2f} | "
-                  f"{float(np.nanmedian([r['angle_left'] for r in sel])):.2f} | "
-                  f"{sum(r['short'] for r in sel)} of {len(sel)} |")
+        rows = family_rows(args.dir, family, args.method, hand_rows)
+        for label, sel in split_rows(rows, "to_bip", 0.15, "m"):
+            print(f"| {family} | {len(sel)} | {label} | {median(sel, 'window'):.3f} | "
+                  f"{median(sel, 'pitch_at_limit') * 100:.0f} % | "
+                  f"{median(sel, 'any_at_limit') * 100:.0f} % | "
+                  f"{median(sel, 'pitch_peak'):.2f} | {median(sel, 'pitch_used'):.2f} | "
+                  f"{median(sel, 'angle_left'):.2f} | {sum(r['short'] for r in sel)} of "
+                  f"{len(sel)} |")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ docs/reproduction.md ("The gain-rate weight over the families") compare.
     python benchmarks/family_outcomes.py out/out_of_suite --per-fall stiff
 
 Columns: K / B reversals per second (median of the runs' per-joint medians), stop
-arrivals per fall (mean, any joint), runs with a leg or torso stop arrival, head contact,
+arrivals per fall (mean, any joint), runs with a leg or torso stop arrival, head contact
+(with, in brackets, those within 0.3 s of the landing and the fastest head speed),
 the 10 ms IMU peak along z and as a magnitude (median), the z peak after the first 10 ms
 (median), the largest selected torque over its limit, runs with gain QP failures, and for
 drops landed standing / toppled (the suite's drops, and any family whose falls all land
@@ -23,6 +24,20 @@ from pathlib import Path
 import pandas as pd
 
 FAMILIES = ("drops", "pushes", "walls", "tables")  # the suite's, first; then the others
+
+
+EARLY_HEAD_S = 0.3  # a head contact this soon after the landing is "early"
+
+
+def _head_cell(g: pd.DataFrame) -> str:
+    """Head contacts: the count, then (early ones, by EARLY_HEAD_S after the landing, the
+    first contact of a body other than a sole; the fastest head speed) where any."""
+    head = g[g["head_contact"].fillna(False).astype(bool)]
+    if not len(head):
+        return "0"
+    after = head["guard_contact_times_s.head"] - head["landing_time_s"]
+    return (f"{len(head)} ({int((after <= EARLY_HEAD_S).sum())}; "
+            f"{head['head_impact_speed_mps'].max():.1f} m/s)")
 
 
 def rows(folder: Path, methods: list[str] | None) -> list[str]:
@@ -50,7 +65,7 @@ def rows(folder: Path, methods: list[str] | None) -> list[str]:
                 f"{g['gain_B_reversals_per_s_median'].median():.1f} | "
                 f"{g['stop_arrivals'].mean():.2f} | "
                 f"{int((g['stop_arrivals_legs_torso'] > 0).sum())} | "
-                f"{int(g['head_contact'].sum())} | "
+                f"{_head_cell(g)} | "
                 f"{g['peak_imu_accel_z_filtered_mps2'].median():.0f} / "
                 f"{g['peak_imu_accel_filtered_norm_mps2'].median():.0f} | "
                 f"{g['peak_imu_accel_z_filtered_after_10ms_mps2'].median():.0f} | "
@@ -118,9 +133,9 @@ def main() -> None:
         return
     methods = a.methods.split(",") if a.methods else None
     print("| folder | family (runs) | method | K / B reversals per s (median) | stop arrivals "
-          "per fall | runs with a leg/torso stop arrival | head contact | 10 ms IMU peak "
-          "z / magnitude, median | z after 10 ms, median | largest selected τ / τ_max | "
-          "runs with gain QP failures | drops: landed standing / toppled |")
+          "per fall | runs with a leg/torso stop arrival | head contact (early; fastest) | "
+          "10 ms IMU peak z / magnitude, median | z after 10 ms, median | largest selected "
+          "τ / τ_max | runs with gain QP failures | drops: landed standing / toppled |")
     print("|" + "---|" * 12)
     for f in a.folders:
         for line in rows(f, methods):

@@ -15,9 +15,10 @@ reversals and its contact changes; the joint's velocity reversals in both runs (
 motion), and the share of the gain reversals at a tick where the set of gains at a bound
 changes (or at the next), against that share by chance; the sign changes of B's regressor
 (the velocity error, -v after the impact) from tick to tick, and the share of B's turns at
-one (Fig. 5's rule: B >= 0 falls when the velocity turns). Then the gains' reversals counted with hysteresis: a
-turn after a swing of at least 1, 5, 10 or 25 % of the gain's bound (the metric ignores
-single steps below 1 %, which is not the same thing: many small steps in a row count).
+one (Fig. 5's rule: B >= 0 falls when the velocity turns). Then the gains' reversals
+counted with hysteresis: a turn after a swing of at least 1, 5, 10 or 25 % of the gain's
+bound (the metric ignores single steps below 1 %, which is not the same thing: many small
+steps in a row count).
 Medians over the joints of a run, then over the runs of a family (the metrics' way).
 Not a test; the numbers are in docs/reproduction.md, "Gain reversals in the pushes".
 """

@@ -78,7 +78,8 @@ def main() -> None:
         E, M = a[:, 1] + a[:, 2] + a[:, 3], a[:, 1] + a[:, 2]
         rise, rise_m = E - np.minimum.accumulate(E), M - np.minimum.accumulate(M)
         print(f"| {step:g} | {E[0]:.1f} | {E[-1]:.1f} | {rise.max():.1f} "
-              f"({a[rise.argmax(), 0]:.3f} s) | {rise_m.max():.1f} ({a[rise_m.argmax(), 0]:.3f} s) |")
+              f"({a[rise.argmax(), 0]:.3f} s) | {rise_m.max():.1f} "
+              f"({a[rise_m.argmax(), 0]:.3f} s) |")
 
 
 if __name__ == "__main__":

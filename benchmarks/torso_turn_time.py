@@ -13,8 +13,8 @@ and at the contact its yaw part and the tilt of the torso's y axis out of the ho
 and the shares of the window's plant steps with CHEST_Y, or either HIP_Y, commanding
 99 % or more of its torque limit (the actuation, after the PD's saturation), and with
 CHEST_Y at 95 % or more of its velocity limit, and with CHEST_Y, or either HIP_Y, within
-0.12 rad of a position limit (the pre-impact QP keeps 0.1 rad off them). Medians over the falls, split at the
-issue's 0.3 rad. Not a test; the numbers are in docs/tasks.md.
+0.12 rad of a position limit (the pre-impact QP keeps 0.1 rad off them). Medians over the
+falls, split at the issue's 0.3 rad. Not a test; the numbers are in docs/tasks.md.
 """
 
 from __future__ import annotations
@@ -29,9 +29,10 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from fall_diagram.diagram import MakeFallDiagram  # noqa: E402
+from arm_reach_time import family_rows, median, split_rows  # noqa: E402 - this folder's
+
 from fall_diagram.layouts import FALL_STATE  # noqa: E402
-from fall_diagram.scenario import load_scenario  # noqa: E402
+from fall_diagram.metrics import torso_target  # noqa: E402
 
 YAW_JOINTS = ("CHEST_Y", "R_HIP_Y", "L_HIP_Y")
 
@@ -43,9 +44,7 @@ def torso_error(robot, ctx, x, d_f, front) -> tuple[float, float, float]:
     the horizontal plane (the torso's roll about the fall direction, which they do not)."""
     robot.plant.SetPositionsAndVelocities(ctx, robot.model_instance, x)
     R = robot.frame("torso").CalcPoseInWorld(ctx).rotation().matrix()
-    target = np.cross([0.0, 0.0, 1.0], d_f)
-    target /= np.linalg.norm(target)
-    target = target if (front is None or front) else -target
+    target = torso_target(d_f, front)
     y = R[:, 1]
     flat = np.array([y[0], y[1], 0.0])
     yaw = (float(np.arccos(np.clip(flat @ target / np.linalg.norm(flat), -1.0, 1.0)))
@@ -98,36 +97,21 @@ def main() -> None:
     p.add_argument("dir", type=Path)
     p.add_argument("--families", default="pushes,walls,tables")
     args = p.parse_args()
-    robot = ctx = None
     print("| family | falls | error at the first hand contact | window (s) | torso error at "
-          "the detection (rad) | at the contact (rad) | its yaw part / its axis's tilt at the contact (rad) | CHEST_Y at its torque limit | a HIP_Y "
-          "at its torque limit | CHEST_Y at its velocity limit | CHEST_Y within 0.12 rad of a position limit | a HIP_Y within 0.12 rad of one |")
+          "the detection (rad) | at the contact (rad) | its yaw part / its axis's tilt at the "
+          "contact (rad) | CHEST_Y at its torque limit | a HIP_Y at its torque limit | "
+          "CHEST_Y at its velocity limit | CHEST_Y within 0.12 rad of a position limit | a "
+          "HIP_Y within 0.12 rad of one |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for family in args.families.split(","):
-        rows = []
-        for run in sorted((args.dir / "runs").glob(f"{family}-*-adaptive")):
-            if not (run / "log.npz").exists():
-                continue
-            if robot is None:
-                robot = MakeFallDiagram(load_scenario(run / "scenario.yaml"),
-                                        method="adaptive").robot
-                ctx = robot.plant.CreateDefaultContext()
-            if (row := fall_row(run, robot, ctx)) is not None:
-                rows.append(row)
-        for label, keep in (("<= 0.3 rad", lambda r: r["e1"] <= 0.3),
-                            ("> 0.3 rad", lambda r: r["e1"] > 0.3)):
-            sel = [r for r in rows if keep(r)]
-            if not sel:
-                continue
-
-            def med(key, sel=sel):
-                return float(np.median([r[key] for r in sel]))
-            print(f"| {family} | {len(sel)} | {label} | {med('window'):.3f} | {med('e0'):.2f} | "
-                  f"{med('e1'):.2f} | {med('yaw1'):.2f} / {med('tilt1'):.2f} | "
-                  f"{med('chest_torque') * 100:.0f} % | "
-                  f"{med('hip_torque') * 100:.0f} % | {med('chest_speed') * 100:.0f} % | "
-                  f"{med('chest_near') * 100:.0f} % | {med('hip_near') * 100:.0f} % |")
-
+        rows = family_rows(args.dir, family, "adaptive", fall_row)
+        for label, sel in split_rows(rows, "e1", 0.3, "rad"):
+            print(f"| {family} | {len(sel)} | {label} | {median(sel, 'window'):.3f} | "
+                  f"{median(sel, 'e0'):.2f} | {median(sel, 'e1'):.2f} | "
+                  f"{median(sel, 'yaw1'):.2f} / {median(sel, 'tilt1'):.2f} | "
+                  + " | ".join(f"{median(sel, k) * 100:.0f} %" for k in (
+                      "chest_torque", "hip_torque", "chest_speed", "chest_near", "hip_near"))
+                  + " |")
 
 if __name__ == "__main__":
     main()

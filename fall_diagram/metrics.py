@@ -554,6 +554,18 @@ def _preimpact_until_landing(logs: dict, m: dict) -> dict:
                 int(PREIMPACT_STATUS.get(row, "limits_relaxed"))}
 
 
+
+def torso_target(d_f, front) -> np.ndarray | None:
+    """The torso's lateral axis the metrics score against (the paper's IV-C.1 target):
+    z x d_f, horizontal, reversed for a back fall (front False; None counts as front), or
+    None for a fall direction without a horizontal part."""
+    target = np.cross([0.0, 0.0, 1.0], d_f)
+    if not np.linalg.norm(target) > 1e-9:
+        return None
+    target = target / np.linalg.norm(target)
+    return target if (front is None or front) else -target
+
+
 def _landing_metrics(fall, logs: dict, touched: dict) -> dict:
     """The landing plan at the first impact, each hand's first contact vs its BIP, the
     torso orientation error at the first impact (paper IV-B, IV-C)."""
@@ -602,12 +614,9 @@ def _landing_metrics(fall, logs: dict, touched: dict) -> dict:
         j = min(int(np.searchsorted(t, min(touched.values()))), len(t) - 1)
         plant.SetPositionsAndVelocities(ctx, robot.model_instance, x[j])
         R = robot.frame("torso").CalcPoseInWorld(ctx).rotation().matrix()
-        d_f = FALL_STATE.get(logs["fall_state"][j], "d_f")
-        target = np.cross([0.0, 0.0, 1.0], d_f)
-        if np.linalg.norm(target) > 1e-9:
-            target /= np.linalg.norm(target)
-            front = out["landing_plan"]["front"]
-            target = target if (front is None or front) else -target
+        target = torso_target(FALL_STATE.get(logs["fall_state"][j], "d_f"),
+                              out["landing_plan"]["front"])
+        if target is not None:
             out["torso_orientation_error_at_impact_rad"] = float(
                 np.arccos(np.clip(R[:, 1] @ target, -1.0, 1.0)))
             # against the nearest target the yaw joints can reach over the feet

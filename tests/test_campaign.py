@@ -134,7 +134,7 @@ def test_kept_logs_and_the_report_names_the_sweep_options(tmp_path):
     made_by = (out / "report.md").read_text().split("Made by `")[1].split("`")[0]
     assert ("--methods adaptive --set controller.adaptive.qp.gain_weight=2.0e-06 "
             "--keep-logs") in made_by
-    # the line's --set value reads back as the number it was
+    # and the runs were made with the value the --set gave
     scenario = load_scenario(run / "scenario.yaml")
     assert scenario.controller.adaptive.qp.gain_weight == 2.0e-6
 

@@ -308,7 +308,6 @@ def _drop_height(df: pd.DataFrame, family: str, path: Path) -> Path:
     return path
 
 
-
 def _yaml_value(value) -> str:
     """A --set value as YAML that reads back as the same value (2e-06 would be a string)."""
     text = yaml.safe_dump(value, default_flow_style=True).strip()
@@ -327,6 +326,7 @@ def _sweep_options(manifest: dict) -> str:
     if any(s.get("keep_logs") for s in manifest.get("sessions", [])):
         text += " --keep-logs"
     return text
+
 
 def write_report(out: Path, markdown: Path | None = None) -> Path:
     """Writes the report of the campaign folder `out` from out/results.parquet: to

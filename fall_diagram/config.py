@@ -388,6 +388,14 @@ class ReshapingConfig:
     # search costs about 2 ms a call; a BIP moves by a median of 4-11 mm in 20 ms of a
     # fall (docs/method.md).
     landing_search_period: Optional[float] = 0.02
+    # The time-reachable BIP (beyond the paper; docs/landing.md): each hand's BIP moves to
+    # the nearest point of its surface that the arm reaches when its direction (shoulder to
+    # hand) turns at this speed (rad/s) from the one it had at the detection, until the
+    # hand's contact predicted by the falling stick (the CoM's inverted pendulum). The
+    # paper's BIP stays wherever the arm reaches it in time. HRP-4's shoulder pitch
+    # velocity limit is 2.96 rad/s. null: off (the paper's BIP). Needs a
+    # landing_search_period.
+    bip_reach_speed: Optional[float] = None
     # true: the plan stops changing at the landing (the first contact of a body other
     # than a sole, seen at a search; needs a landing_search_period), and the hands that
     # have not touched keep the BIPs of that moment. Measured worse over the suite (more

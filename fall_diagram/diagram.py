@@ -38,7 +38,7 @@ from fall_diagram.drives import (
     highest_mode_frequency,
     instance_indices,
 )
-from fall_diagram.landing import DEFAULT_FRAMES, Surface, box_surfaces
+from fall_diagram.landing import DEFAULT_FRAMES, HANDS, Surface, box_surfaces
 from fall_diagram.reshaping import Reshaper
 from fall_diagram.robot import (
     HRP4_IMPACT_BODIES,
@@ -597,8 +597,10 @@ def MakeFallDiagram(
         landing = builder.AddNamedSystem("landing_search", LandingPointSearch(
             plant, surfaces, load_arm_workspace(), front=c.reshaping.front,
             model_instance=model_instance, ground_height=scenario.environment.floor_height,
-            frame_names={k: robot.model_name(v) for k, v in DEFAULT_FRAMES.items()},
+            frame_names={k: robot.model_name(v)
+                         for k, v in {**DEFAULT_FRAMES, **{h: h for h in HANDS}}.items()},
             foot_points=robot.sole_points(), period=c.reshaping.landing_search_period,
+            reach_speed=c.reshaping.bip_reach_speed,
             landing_mask=([not n.endswith("sole") for n in robot.contact_force_names]
                           if c.reshaping.landing_plan_fixed_at_landing else None),
             contact_threshold=c.impact_force_threshold))

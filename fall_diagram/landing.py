@@ -691,16 +691,28 @@ class HandLandingPlan:
     distance: float
     angle: float = float("nan")
     candidates: tuple[LandingCandidate, ...] = ()
+    # The paper's BIP (the shoulder circle's) when the time-reachable rule moved bip_W
+    # (``reach_in_time``); None when bip_W is the paper's.
+    paper_bip_W: np.ndarray | None = None
 
     @property
     def found(self) -> bool:
         return self.surface_index >= 0
+
+    @property
+    def reach_limited(self) -> bool:
+        """Whether bip_W is the time-reachable point instead of the paper's BIP."""
+        return self.paper_bip_W is not None
 
     def vector(self) -> np.ndarray:
         """The values of layouts.LANDING_HAND (9)."""
         return LANDING_HAND.pack(surface_index=float(self.surface_index), mpip=self.mpip_W,
                                  bip=self.bip_W, admissible=float(self.admissible),
                                  front=float(self.front))
+
+    def paper_bip(self) -> np.ndarray:
+        """The paper's BIP: bip_W unless the time-reachable rule moved it."""
+        return self.bip_W if self.paper_bip_W is None else self.paper_bip_W
 
 
 @dc.dataclass
@@ -728,10 +740,14 @@ class LandingPlan:
 
     def vector(self, hands: Sequence[str] = HANDS) -> np.ndarray:
         """layouts.landing_layout(hands): LANDING_HAND per hand, concatenated (18 for the
-        two hands); a missing hand (or an invalid plan) gives surface index -1, NaN
-        points, 0 flags."""
-        return np.concatenate([self.hands[h].vector() if h in self.hands
-                               else LANDING_HAND.defaults() for h in hands])
+        two hands), then each hand's paper BIP (LANDING_PAPER_BIP: equal to its BIP unless
+        the time-reachable rule moved it); a missing hand (or an invalid plan) gives
+        surface index -1, NaN points, 0 flags."""
+        return np.concatenate(
+            [self.hands[h].vector() if h in self.hands else LANDING_HAND.defaults()
+             for h in hands]
+            + [self.hands[h].paper_bip() if h in self.hands else np.full(3, np.nan)
+               for h in hands])
 
 
 def placed_contains(
@@ -885,6 +901,138 @@ def plan_landing_from_points(
     )
 
 
+# --- the time-reachable BIP (beyond the paper) --------------------------------------------
+
+
+def pendulum_rotation_time(
+    phi0: float, omega0: float, dtheta: float, g: float, length: float, steps: int = 32
+) -> float:
+    """Time (s) a point-mass inverted pendulum on a fixed pivot takes to turn by a further
+    ``dtheta`` (rad, >= 0) from the inclination ``phi0`` (rad from the vertical, positive
+    towards the fall) at the rate ``omega0`` (rad/s): phi'' = (g / l) sin phi, so
+    phi'^2 = omega0^2 + (2 g / l) (cos phi0 - cos phi), t = int dphi / phi'. With
+    phi = phi0 + dtheta s^2 the integrand has no singularity at a start from rest; the
+    midpoint rule in s. A negative ``omega0`` (the body still swinging back) counts as 0.
+    inf when the pendulum stops before it gets there (it does not pass the vertical)."""
+    if not dtheta > 0.0:
+        return 0.0
+    w0 = max(float(omega0), 0.0)
+    sv = (np.arange(steps) + 0.5) / steps
+    phi = float(phi0) + float(dtheta) * sv * sv
+    rate2 = w0 * w0 + 2.0 * g / float(length) * (math.cos(phi0) - np.cos(phi))
+    if np.any(rate2 <= 0.0):
+        return math.inf
+    return float(np.sum(2.0 * float(dtheta) * sv / np.sqrt(rate2)) / steps)
+
+
+def stick_rotation_state(stick: StickModel, com_W, com_velocity_W) -> tuple[float, float, float]:
+    """(phi0, omega0, length) of the CoM about the stick's axis: its inclination from the
+    vertical in the stick's plane (positive towards d_f), its rotation rate about the axis
+    (positive along the fall) and its distance from the axis (the point-mass pendulum of
+    ``pendulum_rotation_time``)."""
+    r = _vec3(com_W, "com") - stick.p0_W
+    r = r - np.dot(r, stick.axis_W) * stick.axis_W
+    length = float(np.linalg.norm(r))
+    if length < 1e-9:
+        raise ValueError("the CoM is on the stick's axis")
+    phi0 = math.atan2(float(np.dot(r, stick.d_f_W)), float(np.dot(r, stick.up_W)))
+    omega0 = float(np.dot(stick.axis_W, np.cross(r, _vec3(com_velocity_W, "com velocity"))))
+    return phi0, omega0 / length**2, length
+
+
+def reach_in_time(
+    plan: LandingPlan,
+    surfaces: Sequence[Surface],
+    shoulders_W: Mapping[str, np.ndarray],
+    arm_directions_W: Mapping[str, np.ndarray],
+    arm_lengths: Mapping[str, float],
+    com_W,
+    com_velocity_W,
+    elapsed: float,
+    arm_speed: float,
+    gravity_W=DEFAULT_GRAVITY,
+    scan: int = 8,
+    bisections: int = 6,
+) -> LandingPlan:
+    """The plan with each hand's BIP moved to the nearest point its arm can reach in time
+    (beyond the paper; docs/landing.md, "The time-reachable BIP").
+
+    The arm may turn its direction (shoulder to hand) at most ``arm_speed`` (rad/s) from
+    the direction it had at the fall's detection, ``arm_directions_W[hand]`` (carried with
+    the torso to now), over the time from the detection (``elapsed``, s) to the hand's
+    contact. A candidate direction u(beta) turns that one by beta towards the paper's BIP
+    (seen from the shoulder now); the hand at ``arm_lengths[hand]`` along it, rotated
+    rigidly with the stick, meets the BIP's surface plane after a rotation theta(beta),
+    which the CoM's point-mass pendulum about the stick's axis (``stick_rotation_state``,
+    ``pendulum_rotation_time``) turns in t(beta). The paper's BIP stays where
+    beta* <= arm_speed (elapsed + t(beta*)); elsewhere the largest such beta (a scan of
+    ``scan`` steps, then ``bisections`` halvings) gives the crossing, whose nearest point
+    of the surface polygon is the new BIP (the paper's is kept in ``paper_bip_W``). The
+    surface, MPIP and admissibility stay the paper's. A hand with no crossing at any beta
+    keeps the paper's BIP."""
+    if not plan:
+        return plan
+    g = _vec3(gravity_W, "gravity")
+    top = plan.top_W
+    stick = StickModel(plan.p0_W, top, plan.d_f_W, g)
+    phi0, omega0, length = stick_rotation_state(stick, com_W, com_velocity_W)
+    g_norm = float(np.linalg.norm(g))
+    speed = float(arm_speed)
+    hands = dict(plan.hands)
+    for hand, hp in plan.hands.items():
+        if not hp.found or hand not in arm_directions_W:
+            continue
+        surface = surfaces[hp.surface_index]
+        s = _vec3(shoulders_W[hand], "shoulder")
+        u0 = _unit(arm_directions_W[hand], "arm direction")
+        arm = float(arm_lengths[hand])
+        to_bip = hp.bip_W - s
+        if not np.linalg.norm(to_bip) > 1e-9:
+            continue
+        u_star = to_bip / np.linalg.norm(to_bip)
+        beta_star = math.acos(max(-1.0, min(1.0, float(u0 @ u_star))))
+        w = u_star - (u_star @ u0) * u0
+        if beta_star < 1e-6 or not np.linalg.norm(w) > 1e-9:
+            continue
+        w = w / np.linalg.norm(w)
+
+        def crossing(beta: float):
+            q = s + arm * (math.cos(beta) * u0 + math.sin(beta) * w)
+            circle = stick.shoulder_circle(q)
+            thetas = circle_plane_intersections(circle, surface.normal_W, surface.offset)
+            return (thetas[0], circle.point(thetas[0])) if thetas else None
+
+        def feasible(beta: float):
+            c = crossing(beta)
+            if c is None:
+                return False, None
+            t = pendulum_rotation_time(phi0, omega0, c[0], g_norm, length)
+            return beta <= speed * (float(elapsed) + t), c
+
+        ok, _ = feasible(beta_star)
+        if ok:
+            continue
+        betas = beta_star * np.arange(scan) / scan
+        best = None
+        for k in range(scan - 1, -1, -1):
+            ok, c = feasible(float(betas[k]))
+            if ok:
+                lo, hi, best = float(betas[k]), float(betas[k + 1]) if k + 1 < scan else beta_star, c
+                break
+        if best is None:
+            continue
+        for _ in range(bisections):
+            mid = 0.5 * (lo + hi)
+            ok, c = feasible(mid)
+            if ok:
+                lo, best = mid, c
+            else:
+                hi = mid
+        p = best[1] - (np.dot(surface.normal_W, best[1]) - surface.offset) * surface.normal_W
+        hands[hand] = dc.replace(hp, bip_W=closest_point(surface, p), paper_bip_W=hp.bip_W.copy())
+    return dc.replace(plan, hands=hands)
+
+
 def nearest_foot_base_point(
     foot_points_W: np.ndarray,
     d_f_W,
@@ -974,7 +1122,7 @@ __all__ = [
     "LandingPlan", "Polyhedron", "StickModel", "Surface", "box_surfaces",
     "circle_plane_intersections", "closest_point", "fall_direction", "height",
     "is_front_fall", "landing_candidates", "most_probable_impact_points",
-    "nearest_foot_base_point", "placed_contains",
+    "nearest_foot_base_point", "pendulum_rotation_time", "placed_contains",
     "plan_hand", "plan_landing", "plan_landing_from_points", "polyhedron_volume_centroid",
-    "rotation_about_axis", "select_landing",
+    "reach_in_time", "rotation_about_axis", "select_landing", "stick_rotation_state",
 ]  # fmt: skip

@@ -137,9 +137,14 @@ LANDING_HAND = VectorLayout("landing_hand", LANDING_HAND_FIELDS)
 
 
 def landing_layout(hands) -> VectorLayout:
-    """The landing_vector: LANDING_HAND for each hand, fields named "<hand>.<field>"."""
+    """The landing_vector: LANDING_HAND for each hand, fields named "<hand>.<field>",
+    then "<hand>.paper_bip" (3) for each hand: the shoulder circle's BIP (paper IV-B),
+    equal to "<hand>.bip" unless the time-reachable rule moved the BIP
+    (``controller.reshaping.bip_reach_speed``). After the per-hand blocks, so that the
+    logs written before it read the same."""
     return VectorLayout("landing_vector", [(f"{h}.{k}", w, d) for h in hands
-                                           for k, w, d in LANDING_HAND_FIELDS])
+                                           for k, w, d in LANDING_HAND_FIELDS]
+                        + [(f"{h}.paper_bip", 3, float("nan")) for h in hands])
 
 # StanceController's stance_status.
 # FlightController's flight_status.

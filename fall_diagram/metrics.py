@@ -590,13 +590,19 @@ def _landing_metrics(fall, logs: dict, touched: dict) -> dict:
                       "mpip": layout.get(plans[k], f"{hand}.mpip").tolist(),
                       "bip": layout.get(plans[k], f"{hand}.bip").tolist(),
                       "admissible": bool(layout.get(plans[k], f"{hand}.admissible") > 0.5)}
+        # the shoulder circle's BIP, where the time-reachable rule moved the BIP
+        # (controller.reshaping.bip_reach_speed; logs before the field have no such rule)
+        if plans.shape[1] >= layout.size:
+            paper = layout.get(plans[k], f"{hand}.paper_bip")
+            if np.linalg.norm(paper - np.asarray(plan[hand]["bip"])) > 1e-9:
+                plan[hand]["paper_bip"] = paper.tolist()
         out_front = bool(layout.get(plans[k], f"{hand}.front") > 0.5)
     out["landing_plan"] = {"time_s": float(t_plan[k]), "hands": plan,
                            "front": out_front if plan else None}
     robot, plant = fall.robot, fall.robot.plant
     t, x = logs["t"], logs["state"]
     ctx = plant.CreateDefaultContext()
-    dist = {}
+    dist, paper_dist = {}, {}
     for hand, hp in plan.items():
         if hand not in touched:
             continue
@@ -606,10 +612,13 @@ def _landing_metrics(fall, logs: dict, touched: dict) -> dict:
         # the hand's pad centre, projected on the plane of its surface, vs the BIP
         s = surfaces[[sf.name for sf in surfaces].index(hp["surface"])]
         n = np.asarray(s.normal_W, dtype=float)
-        bip = np.asarray(hp["bip"])
-        d = p - bip
-        dist[hand] = float(np.linalg.norm(d - (d @ n) * n))
+        for key, into in (("bip", dist), ("paper_bip", paper_dist)):
+            d = p - np.asarray(hp.get(key, hp["bip"]))
+            into[hand] = float(np.linalg.norm(d - (d @ n) * n))
     out["first_hand_contact_to_bip_m"] = dist
+    # the same against the paper's BIP (the shoulder circle's): equal to the above unless
+    # the time-reachable rule moved a BIP
+    out["first_hand_contact_to_paper_bip_m"] = paper_dist
     if touched:
         j = min(int(np.searchsorted(t, min(touched.values()))), len(t) - 1)
         plant.SetPositionsAndVelocities(ctx, robot.model_instance, x[j])

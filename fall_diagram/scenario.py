@@ -352,6 +352,12 @@ def validate_scenario(s: Scenario, where: str) -> None:
            "controller.reshaping.landing_plan_fixed_at_landing",
            "needs a landing_search_period (a search at every evaluation holds no plan to "
            "fix): set it false with a null period")
+    speed = c.reshaping.bip_reach_speed
+    _check(speed is None or (math.isfinite(speed) and speed > 0), where,
+           "controller.reshaping.bip_reach_speed", "must be > 0 (rad/s), or null (off)")
+    _check(speed is None or period is not None, where, "controller.reshaping.bip_reach_speed",
+           "needs a landing_search_period (it keeps the arms' directions at the detection "
+           "in the search's state)")
     yaw = c.reshaping.orientation_max_yaw
     _check(yaw is None or 0.0 <= yaw <= math.pi, where,
            "controller.reshaping.orientation_max_yaw", "must be in [0, pi] rad, or null")

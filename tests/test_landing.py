@@ -18,8 +18,10 @@ from fall_diagram.landing import (
     fall_direction,
     most_probable_impact_points,
     nearest_foot_base_point,
+    pendulum_rotation_time,
     plan_landing,
     plan_landing_from_points,
+    reach_in_time,
     surface_touched,
 )
 from fall_diagram.layouts import FALL_STATE, LANDING_HAND  # noqa: E402
@@ -237,8 +239,11 @@ def test_fallback_nearest_bip_when_none_admissible():
         assert hp.surface_name == "C" and not hp.admissible
         assert hp.distance == pytest.approx(0.04)
     v = p.vector()
-    assert v.shape == (2 * LANDING_HAND.size,)
+    assert v.shape == (2 * LANDING_HAND.size + 6,)
     assert v[0] == 1 and v[7] == 0 and v[8] == 1
+    # the trailing paper BIPs are the BIPs (no time-reachable rule here)
+    np.testing.assert_array_equal(v[18:21], v[4:7])
+    np.testing.assert_array_equal(v[21:24], v[13:16])
 
 
 def test_front_back_polyhedron_choice():
@@ -403,7 +408,7 @@ def test_landing_point_search_system():
     assert system.plan(sc) is None
     assert not system.GetOutputPort("landing_plan").Eval(sc)
     v = system.GetOutputPort("landing_vector").Eval(sc)
-    assert v.shape == (18,) and v[0] == -1 and v[9] == -1
+    assert v.shape == (24,) and v[0] == -1 and v[9] == -1
 
     system.GetInputPort("fall_state").FixValue(sc, FALL_STATE.pack(detected=1.0, t_d=0.1,
                                                                    d_f=[1.0, 0.0, 0.0]))
@@ -424,3 +429,73 @@ def test_landing_point_search_system():
     direct = plan_landing(plant, ctx, [floor], X, ws, foot_points=SOLE_CORNERS,
                           ground_height=0.0)
     np.testing.assert_allclose(direct.hands["l_hand"].mpip_W, p.hands["l_hand"].mpip_W)
+
+
+# --- the time-reachable BIP ------------------------------------------------------------
+
+
+def _pendulum_time_by_integration(phi0, omega0, dtheta, g, length, dt=1e-5):
+    """The same time by integrating phi'' = (g / l) sin phi with small explicit steps."""
+    phi, w, t = phi0, omega0, 0.0
+    while phi < phi0 + dtheta:
+        w += (g / length) * math.sin(phi) * dt
+        phi += w * dt
+        t += dt
+    return t
+
+
+@pytest.mark.parametrize("phi0, omega0, dtheta", [(0.2, 0.5, 0.8), (0.05, 1.5, 1.2),
+                                                 (0.6, 0.0, 0.5)])
+def test_pendulum_rotation_time_matches_integration(phi0, omega0, dtheta):
+    t = pendulum_rotation_time(phi0, omega0, dtheta, 9.81, 0.8, steps=64)
+    assert t == pytest.approx(_pendulum_time_by_integration(phi0, omega0, dtheta, 9.81, 0.8),
+                              rel=2e-3)
+
+
+def test_pendulum_rotation_time_limits():
+    assert pendulum_rotation_time(0.3, 1.0, 0.0, 9.81, 0.8) == 0.0
+    # a body swinging back counts as momentarily still
+    assert pendulum_rotation_time(0.3, -1.0, 0.5, 9.81, 0.8) == pytest.approx(
+        pendulum_rotation_time(0.3, 0.0, 0.5, 9.81, 0.8))
+    # leaning back, too slow to pass the vertical: never gets there
+    assert pendulum_rotation_time(-0.3, 0.1, 0.6, 9.81, 0.8) == math.inf
+
+
+def _wall_case(arm_speed, elapsed=0.0, com_speed=0.5):
+    """An upright robot (shoulders 1.3 m up) falling forward (+x) towards a wall 0.6 m
+    ahead, arms hanging 0.5 m; the CoM 0.8 m up, moving forward at com_speed."""
+    wall = Surface.from_rectangle("wall", [0.6, 0.0, 1.0], Z, Y, 2.0, 3.0)  # normal -x
+    shoulders = {"r_hand": np.array([0.0, -0.2, 1.3]), "l_hand": np.array([0.0, 0.2, 1.3])}
+    paper = plan_landing_from_points([0, 0, 0], shoulders, X, [wall], cube(2.0), np.eye(3))
+    arms = {h: -Z for h in shoulders}
+    moved = reach_in_time(paper, [wall], shoulders, arms, {h: 0.5 for h in shoulders},
+                          [0.0, 0.0, 0.8], [com_speed, 0.0, 0.0], elapsed, arm_speed,
+                          (0.0, 0.0, -9.81))
+    return wall, shoulders, paper, moved
+
+
+def test_reach_in_time_keeps_a_reachable_bip():
+    _, _, paper, moved = _wall_case(arm_speed=1e3)
+    for h, hp in moved.hands.items():
+        assert not hp.reach_limited
+        np.testing.assert_array_equal(hp.bip_W, paper.hands[h].bip_W)
+
+
+def test_reach_in_time_moves_an_unreachable_bip_down_the_wall():
+    wall, shoulders, paper, slow = _wall_case(arm_speed=1e-4)
+    _, _, _, fast = _wall_case(arm_speed=3.0)
+    for h, hp in slow.hands.items():
+        assert hp.reach_limited
+        np.testing.assert_allclose(hp.paper_bip_W, paper.hands[h].bip_W)
+        assert abs(wall.signed_distance_to_plane(hp.bip_W)) < 1e-9
+        # an arm that can hardly turn lands where its hanging hand's circle meets the wall:
+        # the hand 0.5 m below the shoulder, on the circle about the base's axis (y)
+        q = shoulders[h] - 0.5 * Z
+        r = math.hypot(q[0], q[2])
+        assert hp.bip_W[2] == pytest.approx(math.sqrt(r * r - 0.6 * 0.6), abs=2e-3)
+        assert hp.bip_W[1] == pytest.approx(q[1])
+        # a faster arm reaches higher, still below the paper's shoulder-circle BIP
+        assert hp.bip_W[2] < fast.hands[h].bip_W[2] < paper.hands[h].bip_W[2]
+    # the time since the detection counts towards the turn
+    _, _, _, later = _wall_case(arm_speed=3.0, elapsed=0.1)
+    assert later.hands["r_hand"].bip_W[2] > fast.hands["r_hand"].bip_W[2]

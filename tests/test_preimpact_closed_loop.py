@@ -373,6 +373,32 @@ def test_the_arms_reach_for_a_close_wall_before_the_head_meets_it():
     assert moved[0] > moved[1] + 0.15, moved
 
 
+def test_a_time_reachable_bip_brings_the_hands_to_it_later_and_lower():
+    """The time-reachable BIP (`bip_reach_speed`, an option, off: docs/landing.md). On the
+    wall 0.8 m ahead of fall_wall.yaml the shoulder circles' BIPs (about 1.06 m up) are
+    out of the arms' reach in the fall's time; the rule moves them down the wall to where
+    an arm turning at 2.96 rad/s from its hanging direction meets it. The hands land
+    there, and later than at the default, whose hands aim at the paper's BIPs and so rise
+    higher and faster and meet the wall sooner (the reason the option is off: over the
+    walls family its falls land later, with more early head contacts)."""
+    from fall_diagram.simulate import run
+
+    s = load_scenario(SCENARIOS / "fall_wall.yaml")
+    default = run(s, "adaptive", duration=0.9, record=False).metrics
+    s.controller.reshaping.bip_reach_speed = 2.96
+    m = run(s, "adaptive", duration=0.9, record=False).metrics
+    assert m["first_contact_body"] in ("r_hand", "l_hand")
+    for hand in ("r_hand", "l_hand"):
+        hp = m["landing_plan"]["hands"][hand]
+        assert hp["paper_bip"][2] - hp["bip"][2] > 0.2, hp
+        assert m["first_hand_contact_to_bip_m"][hand] < 0.1
+        assert m["first_hand_contact_to_paper_bip_m"][hand] > 0.25
+        assert "paper_bip" not in default["landing_plan"]["hands"][hand]
+        assert default["first_hand_contact_to_paper_bip_m"][hand] == pytest.approx(
+            default["first_hand_contact_to_bip_m"][hand])
+    assert m["landing_time_s"] > default["landing_time_s"] + 0.03
+
+
 # Per fall: (scenario, the hand-to-BIP bound of the first hand to touch (m), the torso
 # error bound at the first hand contact (rad)). The bounds sit 10-30 % above what the
 # code reaches at 1d625f6 (sideways 0.13 m / 0.52 rad, wall 0.27 / 0.01, two obstacles

@@ -145,6 +145,10 @@ def test_adaptive_settings_are_checked(tmp_path, controller, expected):
     ("{head_clearance_safety_distance: 0.5}", "controller.reshaping.head_clearance_safety"),
     ("{landing_search_period: null, landing_plan_fixed_at_landing: true}",
      "controller.reshaping.landing_plan_fixed_at_landing"),
+    ("{bip_reach_speed: 0.0}", "controller.reshaping.bip_reach_speed"),
+    ("{bip_reach_speed: .nan}", "controller.reshaping.bip_reach_speed"),
+    ("{landing_search_period: null, bip_reach_speed: 2.96}",
+     "controller.reshaping.bip_reach_speed"),
 ])
 def test_preimpact_settings_are_checked(tmp_path, reshaping, field):
     path = write(tmp_path, f"s:\n  controller: {{reshaping: {reshaping}}}\n")

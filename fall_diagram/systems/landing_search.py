@@ -9,7 +9,16 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
-from fall_diagram.landing import HANDS, ArmWorkspace, LandingPlan, Surface, plan_landing
+from fall_diagram.landing import (
+    DEFAULT_FRAMES,
+    HAND_SHOULDER,
+    HANDS,
+    ArmWorkspace,
+    LandingPlan,
+    Surface,
+    plan_landing,
+    reach_in_time,
+)
 from fall_diagram.layouts import FALL_STATE, landing_layout
 
 
@@ -36,9 +45,10 @@ class LandingPointSearch(LeafSystem):
     ``LandingPlan.invalid()`` (``valid`` False, falsy): Drake >= 1.5x's nanobind values
     cannot hold None; ``LandingPointSearch.plan(context)`` returns None then.
 
-    ``landing_vector`` (18) is ``layouts.landing_layout(HANDS)``: for r_hand then l_hand,
-    surface index (-1 none), MPIP x y z, BIP x y z, admissible (0/1), front (0/1); NaN
-    points and 0 flags when there is no plan. For logging.
+    ``landing_vector`` (24) is ``layouts.landing_layout(HANDS)``: for r_hand then l_hand,
+    surface index (-1 none), MPIP x y z, BIP x y z, admissible (0/1), front (0/1), then
+    each hand's paper BIP x y z; NaN points and 0 flags when there is no plan. For
+    logging.
 
     With ``period`` None, both outputs are direct feedthrough, recomputed whenever an input
     changes (Drake caches them otherwise). With a ``period`` (``controller.reshaping.
@@ -53,6 +63,12 @@ class LandingPointSearch(LeafSystem):
     falling-stick model behind the search (IV-B) describes the robot before its first
     contact; after it the pre-impact stage still needs the BIPs of the hands that have not
     touched, not new ones.
+
+    With ``reach_speed`` (rad/s; a period is needed), each hand's BIP is the nearest point
+    its arm can reach in time (``fall_diagram.landing.reach_in_time``; beyond the paper):
+    the search keeps each arm's direction at the detection in the torso's frame
+    (abstract state) and lets it turn at ``reach_speed`` from there until the hand's
+    predicted contact.
 
     Args:
         plant: the finalized plant whose state the ``state`` port carries.
@@ -78,8 +94,19 @@ class LandingPointSearch(LeafSystem):
         period: float | None = None,
         landing_mask: Sequence[bool] | None = None,
         contact_threshold: float = 0.0,
+        reach_speed: float | None = None,
     ):
         super().__init__()
+        if reach_speed is not None and not (period is not None and reach_speed > 0.0):
+            raise ValueError("LandingPointSearch: reach_speed needs a period and must be > 0")
+        self._reach_speed = None if reach_speed is None else float(reach_speed)
+        names = dict(DEFAULT_FRAMES)
+        names.update(frame_names or {})
+        self._frame = {k: (plant.GetFrameByName(names.get(k, k), model_instance)
+                           if model_instance is not None
+                           else plant.GetFrameByName(names.get(k, k)))
+                       for k in ("torso", *HANDS, *HAND_SHOULDER.values())
+                       } if reach_speed is not None else {}
         self._plant = plant
         self._surfaces = list(surfaces)
         self._workspace = workspace
@@ -101,6 +128,10 @@ class LandingPointSearch(LeafSystem):
             self._plan_index = self.DeclareAbstractState(Value[object](LandingPlan.invalid()))
             self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update_plan)
             self._plan_port = self.DeclareStateOutputPort("landing_plan", self._plan_index)
+            # each arm's (shoulder to hand) unit direction in the torso frame at the first
+            # search after the detection ({} before it); with reach_speed only
+            self._arm_index = (self.DeclareAbstractState(Value[object]({}))
+                               if reach_speed is not None else None)
         # with a landing mask (and a period): the plan is fixed at the landing, the first
         # search at which an entry of contact_forces in the mask is above the threshold
         self._landing_mask = (None if landing_mask is None or period is None
@@ -139,11 +170,41 @@ class LandingPointSearch(LeafSystem):
             orientation=o["orientation"], ground_height=o["ground_height"],
         )  # fmt: skip
 
-    def _plan_now(self, context) -> LandingPlan:
+    def _arm_directions(self, kinematics) -> tuple[np.ndarray, dict, dict, dict]:
+        """R_WT, and per hand: the shoulder point, the shoulder-to-hand unit direction and
+        length, in the world."""
+        ctx = kinematics.context
+        R_WT = self._frame["torso"].CalcPoseInWorld(ctx).rotation().matrix()
+        shoulders, dirs, lengths = {}, {}, {}
+        for h in HANDS:
+            s = self._frame[HAND_SHOULDER[h]].CalcPoseInWorld(ctx).translation()
+            d = self._frame[h].CalcPoseInWorld(ctx).translation() - s
+            shoulders[h], lengths[h] = s, float(np.linalg.norm(d))
+            dirs[h] = d / lengths[h]
+        return R_WT, shoulders, dirs, lengths
+
+    def _reach_limited(self, plan: LandingPlan, kinematics, fs, context, state) -> LandingPlan:
+        """The plan with the time-reachable BIPs (``reach_in_time``); records the arms'
+        directions at the first valid plan."""
+        R_WT, shoulders, dirs, lengths = self._arm_directions(kinematics)
+        arms = context.get_abstract_state(self._arm_index).get_value()
+        if not arms:
+            arms = {h: R_WT.T @ dirs[h] for h in HANDS}
+            state.get_mutable_abstract_state(self._arm_index).set_value(arms)
+        g = np.asarray(self._plant.gravity_field().gravity_vector(), dtype=float)
+        return reach_in_time(
+            plan, self._surfaces, shoulders, {h: R_WT @ arms[h] for h in HANDS}, lengths,
+            kinematics.com(), kinematics.com_velocity(),
+            context.get_time() - FALL_STATE.get(fs, "t_d"), self._reach_speed, g)
+
+    def _plan_now(self, context, state=None) -> LandingPlan:
         kinematics = self._kinematics_port.Eval(context)
         fs = self._fall_port.Eval(context)
         try:
-            return self.compute_plan(kinematics, fs)
+            plan = self.compute_plan(kinematics, fs)
+            if plan and self._reach_speed is not None and state is not None:
+                plan = self._reach_limited(plan, kinematics, fs, context, state)
+            return plan
         except Exception:  # noqa: BLE001 - no plan this tick (e.g. a NaN state): the
             return LandingPlan.invalid()  # reshaping then keeps its orientation task only
 
@@ -160,7 +221,8 @@ class LandingPointSearch(LeafSystem):
                 # landed: the falling-stick model is over, the plan stays
                 state.get_mutable_discrete_state(self._fixed_index).SetFromVector([1.0])
                 return
-        state.get_mutable_abstract_state(self._plan_index).set_value(self._plan_now(context))
+        state.get_mutable_abstract_state(self._plan_index).set_value(
+            self._plan_now(context, state))
 
     def _calc_vector(self, context, output) -> None:
         plan = self._plan_port.Eval(context)

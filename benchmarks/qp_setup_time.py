@@ -2,7 +2,7 @@
 against the wall time of Drake's Solve call (not a test).
 
     python benchmarks/qp_setup_time.py [SCENARIO.yaml ...] [--method adaptive]
-        [--duration S]
+        [--duration S] [--set KEY=VALUE ...]
 
 Default scenarios: drop_1m_paper_qp (2 s) and push_forward. Every solver the QPs make
 (`fall_diagram.qp_core.make_solver`) is wrapped so that each Solve call is timed and its
@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -29,6 +30,7 @@ sys.path.insert(0, str(REPO))
 import fall_diagram.gain_qp as gain_qp  # noqa: E402
 import fall_diagram.qp_core as qp_core  # noqa: E402
 from fall_diagram.scenario import load_scenario  # noqa: E402
+from impact_sensitivity import set_field  # noqa: E402
 from fall_diagram.simulate import run  # noqa: E402
 
 DEFAULTS = [("drop_1m_paper_qp", 2.0), ("push_forward", None)]
@@ -63,6 +65,8 @@ def main() -> None:
     p.add_argument("scenarios", nargs="*", type=Path)
     p.add_argument("--method", default="adaptive")
     p.add_argument("--duration", type=float, default=None)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a scenario field for every run (as fall-diagram's --set)")
     args = p.parse_args()
     todo = ([(s, args.duration) for s in args.scenarios] if args.scenarios else
             [(REPO / "scenarios" / f"{n}.yaml", args.duration or d) for n, d in DEFAULTS])
@@ -80,7 +84,11 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|")
     for path, duration in todo:
         calls.clear()
-        run(load_scenario(path), args.method, record=False, duration=duration)
+        scenario = load_scenario(path)
+        for item in args.set:
+            key, _, value = item.partition("=")
+            set_field(scenario, key, yaml.safe_load(value))
+        run(scenario, args.method, record=False, duration=duration)
         for who, rows in calls.items():
             a = np.array(rows)
             med = np.nanmedian(a, axis=0)

@@ -27,10 +27,11 @@ import yaml
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from impact_sensitivity import set_field  # noqa: E402
+
 import fall_diagram.gain_qp as gain_qp  # noqa: E402
 import fall_diagram.qp_core as qp_core  # noqa: E402
 from fall_diagram.scenario import load_scenario  # noqa: E402
-from impact_sensitivity import set_field  # noqa: E402
 from fall_diagram.simulate import run  # noqa: E402
 
 DEFAULTS = [("drop_1m_paper_qp", 2.0), ("push_forward", None)]

@@ -143,6 +143,10 @@ def _summary(m: dict) -> str:
         if d:
             lines.append("  hands' first contact to BIP: " + ", ".join(
                 f"{h} {v:.3f} m" for h, v in d.items()))
+        if m.get("landing_search_failures"):
+            lines.append(f"  landing search: {m['landing_search_failures']} failed searches "
+                         "(the plan before them held)"
+                         + _first_failure(m.get("landing_search_first_failure_s")))
         if m.get("torso_orientation_error_at_impact_rad") is not None:
             lines.append(f"  torso orientation error at impact "
                          f"{m['torso_orientation_error_at_impact_rad']:.3f} rad, impact spread "

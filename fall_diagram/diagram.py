@@ -755,6 +755,10 @@ def MakeFallDiagram(
         sink = LogVectorOutput(landing.GetOutputPort("landing_vector"), builder, period)
         sink.set_name("log_landing")
         loggers["landing"] = sink
+        if landing.HasOutputPort("landing_status"):
+            sink = LogVectorOutput(landing.GetOutputPort("landing_status"), builder, period)
+            sink.set_name("log_landing_status")
+            loggers["landing_status"] = sink
         sink = LogVectorOutput(preimpact.GetOutputPort("preimpact_status"), builder, dt)
         sink.set_name("log_preimpact_status")
         loggers["preimpact_status"] = sink

@@ -146,6 +146,12 @@ def landing_layout(hands) -> VectorLayout:
                                            for k, w, d in LANDING_HAND_FIELDS]
                         + [(f"{h}.paper_bip", 3, float("nan")) for h in hands])
 
+# LandingPointSearch's landing_status (with a search period).
+LANDING_STATUS = VectorLayout("landing_status", [
+    ("failures", 1, 0.0),  # searches that raised (the previous plan was held)
+    ("first_failure_s", 1, -1.0),  # time (s) of the first, -1 none
+])
+
 # StanceController's stance_status.
 # FlightController's flight_status.
 FLIGHT_STATUS = VectorLayout("flight_status", [

@@ -9,6 +9,7 @@ from fall_diagram.landing import HANDS
 from fall_diagram.layouts import (
     FALL_STATE,
     FLIGHT_STATUS,
+    LANDING_STATUS,
     PREIMPACT_STATUS,
     QP_STATUS,
     REST_STATE,
@@ -168,6 +169,14 @@ def compute_metrics(fall, logs: dict[str, np.ndarray], wall_time_s: float,
                                else None)
     if "landing" in logs:
         m.update(_landing_metrics(fall, logs, touched))
+    # searches of landing points that raised (the plan held; a search period is needed)
+    m.update(landing_search_failures=0, landing_search_first_failure_s=None)
+    if "landing_status" in logs and len(logs["landing_status"]):
+        last = logs["landing_status"][-1]
+        m["landing_search_failures"] = int(LANDING_STATUS.get(last, "failures"))
+        if m["landing_search_failures"]:
+            m["landing_search_first_failure_s"] = float(
+                LANDING_STATUS.get(last, "first_failure_s"))
     if "preimpact_status" in logs and len(logs["preimpact_status"]):
         status = logs["preimpact_status"]
         pre = status[-1]

@@ -183,6 +183,42 @@ def test_failing_preimpact_qp_holds_references_and_the_fall_goes_on():
         np.testing.assert_array_equal(q_ref[k], q_ref[k - 1])
 
 
+def test_a_failing_landing_search_holds_its_plan_and_is_counted(monkeypatch):
+    """A landing search that raises from its fifth call on (a fault injected into
+    plan_landing): the simulation completes, the plan of the last good search is held
+    (the logged landing vector stops changing), and the metrics count the failed searches
+    and name the first one's time; a normal run counts none."""
+    import fall_diagram.systems.landing_search as search
+    from fall_diagram.simulate import run
+
+    assert forward_push().metrics["landing_search_failures"] == 0
+    assert forward_push().metrics["landing_search_first_failure_s"] is None
+    calls = []
+    real = search.plan_landing
+
+    def failing(*args, **kwargs):
+        calls.append(1)
+        if len(calls) >= 5:
+            raise RuntimeError("injected landing-search failure")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(search, "plan_landing", failing)
+    s = load_scenario(SCENARIOS / "push_forward.yaml")
+    r = run(s, "stiff", duration=1.0, record=False)
+    m = r.metrics
+    assert m["sim_time_s"] == pytest.approx(1.0)
+    assert m["landing_search_failures"] == len(calls) - 4 > 10
+    period = s.controller.reshaping.landing_search_period
+    assert m["landing_search_first_failure_s"] == pytest.approx(
+        m["detection_time_s"] + 4 * period, abs=period + 1e-9)
+    t, plans = r.logs["t_landing"], r.logs["landing"]
+    held = plans[t > m["landing_search_first_failure_s"] + 1e-9]
+    assert len(held) > 10 and np.all(held[:, 0] >= 0)  # a plan, not the invalid one
+    np.testing.assert_array_equal(held, np.broadcast_to(held[0], held.shape))
+    # the hands still head for the held plan's BIPs and land first
+    assert m["first_contact_body"] in ("r_hand", "l_hand")
+
+
 def test_table_fall_lands_the_hands_on_the_table_top():
     from fall_diagram.simulate import run
 

@@ -19,7 +19,7 @@ from fall_diagram.landing import (
     plan_landing,
     reach_in_time,
 )
-from fall_diagram.layouts import FALL_STATE, landing_layout
+from fall_diagram.layouts import FALL_STATE, LANDING_STATUS, landing_layout
 
 
 class LandingPointSearch(LeafSystem):
@@ -35,6 +35,7 @@ class LandingPointSearch(LeafSystem):
         output_ports:
         - landing_plan
         - landing_vector
+        - landing_status (with a period)
 
     ``kinematics`` is ``RobotKinematics``'s snapshot of the plant state. ``fall_state`` is
     ``layouts.FALL_STATE``: (detected (0/1), detection time t_d, d_f x, y, z), d_f the fall
@@ -63,6 +64,13 @@ class LandingPointSearch(LeafSystem):
     falling-stick model behind the search (IV-B) describes the robot before its first
     contact; after it the pre-impact stage still needs the BIPs of the hands that have not
     touched, not new ones.
+
+    A search that raises (a state the kinematics cannot take, a degenerate geometry)
+    never stops the simulation. With a ``period`` the previous plan is held and the
+    failure is counted in ``landing_status`` (``layouts.LANDING_STATUS``: failures and
+    the time of the first; the metrics report both); without one the output is
+    ``LandingPlan.invalid()`` for that evaluation (the reshaping keeps its orientation
+    task only) and nothing is counted: an output's calculation cannot write state.
 
     With ``reach_speed`` (rad/s; a period is needed), each hand's BIP is the nearest point
     its arm can reach in time (``fall_diagram.landing.reach_in_time``; beyond the paper):
@@ -132,6 +140,7 @@ class LandingPointSearch(LeafSystem):
             # search after the detection ({} before it); with reach_speed only
             self._arm_index = (self.DeclareAbstractState(Value[object]({}))
                                if reach_speed is not None else None)
+            self._status_index = self.DeclareDiscreteState(LANDING_STATUS.defaults())
         # with a landing mask (and a period): the plan is fixed at the landing, the first
         # search at which an entry of contact_forces in the mask is above the threshold
         self._landing_mask = (None if landing_mask is None or period is None
@@ -147,6 +156,8 @@ class LandingPointSearch(LeafSystem):
         self._vector_port = self.DeclareVectorOutputPort(
             "landing_vector", landing_layout(HANDS).size, self._calc_vector
         )
+        if period is not None:  # searches that raised (their plan held), for the log
+            self.DeclareStateOutputPort("landing_status", self._status_index)
 
     @property
     def surfaces(self) -> list[Surface]:
@@ -197,16 +208,19 @@ class LandingPointSearch(LeafSystem):
             kinematics.com(), kinematics.com_velocity(),
             context.get_time() - FALL_STATE.get(fs, "t_d"), self._reach_speed, g)
 
-    def _plan_now(self, context, state=None) -> LandingPlan:
+    def _search(self, context, state=None) -> LandingPlan:
         kinematics = self._kinematics_port.Eval(context)
         fs = self._fall_port.Eval(context)
+        plan = self.compute_plan(kinematics, fs)
+        if plan and self._reach_speed is not None and state is not None:
+            plan = self._reach_limited(plan, kinematics, fs, context, state)
+        return plan
+
+    def _plan_now(self, context) -> LandingPlan:
         try:
-            plan = self.compute_plan(kinematics, fs)
-            if plan and self._reach_speed is not None and state is not None:
-                plan = self._reach_limited(plan, kinematics, fs, context, state)
-            return plan
-        except Exception:  # noqa: BLE001 - no plan this tick (e.g. a NaN state): the
-            return LandingPlan.invalid()  # reshaping then keeps its orientation task only
+            return self._search(context)
+        except Exception:  # noqa: BLE001 - no plan at this evaluation: the reshaping
+            return LandingPlan.invalid()  # then keeps its orientation task only
 
     def _calc_plan(self, context, output) -> None:
         output.set_value(self._plan_now(context))
@@ -221,8 +235,17 @@ class LandingPointSearch(LeafSystem):
                 # landed: the falling-stick model is over, the plan stays
                 state.get_mutable_discrete_state(self._fixed_index).SetFromVector([1.0])
                 return
-        state.get_mutable_abstract_state(self._plan_index).set_value(
-            self._plan_now(context, state))
+        try:
+            plan = self._search(context, state)
+        except Exception:  # noqa: BLE001 - the search failed: hold the plan, count it
+            status = state.get_mutable_discrete_state(self._status_index)
+            v = status.get_value().copy()
+            if v[LANDING_STATUS.index("failures")] == 0:
+                v[LANDING_STATUS.index("first_failure_s")] = context.get_time()
+            v[LANDING_STATUS.index("failures")] += 1
+            status.SetFromVector(v)
+            return
+        state.get_mutable_abstract_state(self._plan_index).set_value(plan)
 
     def _calc_vector(self, context, output) -> None:
         plan = self._plan_port.Eval(context)

@@ -10,9 +10,9 @@ E = KE + PE (gravity) + the pads' elastic energy (1/2 k d^2 per point pair, k th
 combination of the two geometries' point stiffnesses, d the penetration) must not rise.
 Per plant step: E at release, at the end, the largest rise of E above its running
 minimum (and when), the same for KE + PE alone (the energy the pads give back as the body
-rebounds). Not a test: the elastic term is the point model's, not SAP's own (its
-regularised contact stores a little more or less at a step), so the numbers are bounds
-to read, given in docs/impact_physics.md.
+rebounds). The elastic term is the point model's, not SAP's own (its regularised contact
+stores a little more or less at a step), so the numbers are bounds to read, given in
+docs/impact_physics.md; tests/test_contact.py holds the 1 ms drop to looser ones.
 """
 
 from __future__ import annotations
@@ -27,42 +27,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tests"))
 
-from pydrake.systems.analysis import Simulator  # noqa: E402
-
-from conftest import drop_scenario  # noqa: E402
-from fall_diagram.diagram import MakeFallDiagram  # noqa: E402
-
-
-def energies(time_step: float, duration: float) -> np.ndarray:
-    """Rows (t, KE, PE, pads' elastic energy) at every plant step of the passive drop."""
-    s = drop_scenario(duration)
-    s.plant.time_step = time_step
-    s.recording.enabled = False
-    motors = MakeFallDiagram(s, method="stiff").robot.motors
-    s.controller.stiff.kp = {m: 0.0 for m in motors}
-    s.controller.stiff.kd = {m: 0.0 for m in motors}
-    fall = MakeFallDiagram(s, method="stiff")
-    plant, inspector = fall.plant, fall.scene_graph.model_inspector()
-    simulator = Simulator(fall.diagram)
-    context = simulator.get_mutable_context()
-    fall.set_initial_state(context)
-    pc = plant.GetMyContextFromRoot(context)
-
-    def k_of(gid) -> float:
-        return inspector.GetProximityProperties(gid).GetProperty(
-            "material", "point_contact_stiffness")
-
-    rows = []
-    for t in np.arange(1, int(round(duration / time_step)) + 1) * time_step:
-        simulator.AdvanceTo(float(t))
-        results = plant.get_contact_results_output_port().Eval(pc)
-        elastic = 0.0
-        for i in range(results.num_point_pair_contacts()):
-            pair = results.point_pair_contact_info(i).point_pair()
-            k1, k2 = k_of(pair.id_A), k_of(pair.id_B)
-            elastic += 0.5 * k1 * k2 / (k1 + k2) * pair.depth ** 2
-        rows.append((t, plant.CalcKineticEnergy(pc), plant.CalcPotentialEnergy(pc), elastic))
-    return np.array(rows)
+from conftest import passive_drop_energies  # noqa: E402
 
 
 def main() -> None:
@@ -74,7 +39,7 @@ def main() -> None:
           "running minimum (J, at t) | of KE + PE alone (J, at t) |")
     print("|---|---|---|---|---|")
     for step in (float(v) for v in args.steps.split(",")):
-        a = energies(step, args.duration)
+        a = passive_drop_energies(step, args.duration)
         E, M = a[:, 1] + a[:, 2] + a[:, 3], a[:, 1] + a[:, 2]
         rise, rise_m = E - np.minimum.accumulate(E), M - np.minimum.accumulate(M)
         print(f"| {step:g} | {E[0]:.1f} | {E[-1]:.1f} | {rise.max():.1f} "

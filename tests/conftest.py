@@ -32,6 +32,48 @@ def drop_scenario(duration: float = 1.2, extra: str = ""):
     return load_scenario(data=DROP_YAML.format(duration=duration) + extra)
 
 
+def passive_drop_energies(time_step: float, duration: float):
+    """The drop with every joint's PD gains at 0 (method stiff): a ragdoll whose only
+    forces are gravity, the compliant point contact of the floor and the pads, the model's
+    joint damping and Drake's joint limits. Rows (t, KE, PE, the pads' elastic energy) at
+    every plant step; the elastic term is the point model's 1/2 k d^2 per point pair (k
+    the series combination of the two geometries' point stiffnesses, d the penetration).
+    Used by tests/test_contact.py and benchmarks/passive_energy.py."""
+    import numpy as np
+    from pydrake.systems.analysis import Simulator
+
+    from fall_diagram.diagram import MakeFallDiagram
+
+    s = drop_scenario(duration)
+    s.plant.time_step = time_step
+    s.recording.enabled = False
+    motors = MakeFallDiagram(s, method="stiff").robot.motors
+    s.controller.stiff.kp = {m: 0.0 for m in motors}
+    s.controller.stiff.kd = {m: 0.0 for m in motors}
+    fall = MakeFallDiagram(s, method="stiff")
+    plant, inspector = fall.plant, fall.scene_graph.model_inspector()
+    simulator = Simulator(fall.diagram)
+    context = simulator.get_mutable_context()
+    fall.set_initial_state(context)
+    pc = plant.GetMyContextFromRoot(context)
+
+    def k_of(gid) -> float:
+        return inspector.GetProximityProperties(gid).GetProperty(
+            "material", "point_contact_stiffness")
+
+    rows = []
+    for t in np.arange(1, int(round(duration / time_step)) + 1) * time_step:
+        simulator.AdvanceTo(float(t))
+        results = plant.get_contact_results_output_port().Eval(pc)
+        elastic = 0.0
+        for i in range(results.num_point_pair_contacts()):
+            pair = results.point_pair_contact_info(i).point_pair()
+            k1, k2 = k_of(pair.id_A), k_of(pair.id_B)
+            elastic += 0.5 * k1 * k2 / (k1 + k2) * pair.depth ** 2
+        rows.append((t, plant.CalcKineticEnergy(pc), plant.CalcPotentialEnergy(pc), elastic))
+    return np.array(rows)
+
+
 # The paper's post-impact QP alone (section V): the adaptive method without the stance
 # controller that takes over once a feet-first landing is absorbed.
 PAPER_QP = ("  controller: {adaptive: {stance: {enabled: false}, torque_guard: null,\n"

@@ -147,3 +147,26 @@ def test_drop_under_hydroelastic_contact():
     a, st = runs["adaptive"], runs["stiff"]
     assert a["peak_imu_accel_z_filtered_mps2"] < st["peak_imu_accel_z_filtered_mps2"]
     assert a["qp_failures"] == 0
+
+
+def test_a_passive_drop_makes_no_energy():
+    """The 1 m drop with every PD gain at 0 (a ragdoll: gravity, the compliant contact,
+    joint damping, Drake's joint limits): its mechanical energy (kinetic + gravity + the
+    pads' elastic point-contact energy) never rises by more than 1 % of the released
+    energy above its running minimum. At the impact the point model's elastic term is not
+    SAP's own regularised contact, which stores a little more or less in a step (3.3 J of
+    675 J at 1 ms, docs/impact_physics.md "No energy from nowhere"); from 50 ms after it
+    the bound is 1 J (0.3 J measured) while the body settles, and it ends nearly at rest
+    with most of the energy dissipated."""
+    import numpy as np
+
+    from conftest import passive_drop_energies
+
+    a = passive_drop_energies(0.001, 2.0)
+    t, E = a[:, 0], a[:, 1] + a[:, 2] + a[:, 3]
+    rise = E - np.minimum.accumulate(E)
+    assert rise.max() < 0.01 * E[0], (rise.max(), t[rise.argmax()])
+    late = t > 0.5
+    rise_late = E[late] - np.minimum.accumulate(E[late])
+    assert rise_late.max() < 1.0, (rise_late.max(), t[late][rise_late.argmax()])
+    assert E[-1] < 0.3 * E[0] and a[-1, 1] < 1.0

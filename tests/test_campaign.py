@@ -406,3 +406,13 @@ def test_preimpact_table_counts_first_contacts_and_relaxed_ticks():
     assert cells == ["walls", "adaptive", "2", "1/2 (50 %)", "1/2 (50 %)", "1/2 (50 %)",
                      "0.30", "0.20 (1)", "0/2 (0 %)", "10/200 (5.0 %)", "1/50 (2.0 %)"]
     assert preimpact_table(df.iloc[2:]) == ""
+    # the distance to the paper's BIP: no column while it is the BIP's ...
+    same = df.assign(**{f"first_hand_contact_to_paper_bip_m.{h}":
+                        df[f"first_hand_contact_to_bip_m.{h}"] for h in ("r_hand", "l_hand")})
+    assert preimpact_table(same) == preimpact_table(df)
+    # ... and its median over the hands after the BIP's where the rule moved a BIP
+    moved = same.assign(**{"first_hand_contact_to_paper_bip_m.r_hand": [0.5, None, 0.5]})
+    text = preimpact_table(moved).strip().splitlines()
+    assert "hand to the paper's BIP" in text[0].split("|")[8]
+    cells = [c.strip() for c in text[-1].strip("|").split("|")]
+    assert cells[6:8] == ["0.30", "0.50"]  # (0.5, 0.3, 0.6) against (0.1, 0.3, 0.6)

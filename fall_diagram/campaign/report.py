@@ -149,7 +149,9 @@ def preimpact_table(df: pd.DataFrame) -> str:
     surface's plane), the median torso orientation error
     at the first hand contact over the falls whose target the yaw joints can reach, QP
     failures, and the ticks solved with the limits relaxed, over the whole run and up to
-    the landing (docs/campaigns.md). Empty when no run has a pre-impact stage."""
+    the landing (docs/campaigns.md). Where the time-reachable rule moved a BIP
+    (`controller.reshaping.bip_reach_speed`), a column after the BIP distance gives the
+    same median against the paper's BIP. Empty when no run has a pre-impact stage."""
     ok = df[(df["status"] == OK) & (_num_col(df, "preimpact_qp_ticks") > 0)] \
         if "preimpact_qp_ticks" in df else df.iloc[0:0]
     if ok.empty:
@@ -158,16 +160,28 @@ def preimpact_table(df: pd.DataFrame) -> str:
               "head contact", "hand to BIP at its contact (m, median over hands)",
               "torso error, reachable (rad, median; falls)", "runs with QP failures",
               "relaxed ticks (whole run)", "relaxed ticks (to the landing)"]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     hands = [c for c in (f"first_hand_contact_to_bip_m.{h}" for h in HANDS) if c in ok]
+    paper = [f"first_hand_contact_to_paper_bip_m.{h}" for h in HANDS]
+    # with the time-reachable rule (controller.reshaping.bip_reach_speed) the BIP the
+    # tasks drove to is not the paper's: then the distance to the paper's BIP too
+    moved = bool(hands) and all(c in ok for c in paper) and bool(
+        (ok[paper].apply(pd.to_numeric, errors="coerce").to_numpy(dtype=float)
+         - ok[hands].apply(pd.to_numeric, errors="coerce").to_numpy(dtype=float)
+         > 1e-9).any())
+    if moved:
+        header.insert(7, "hand to the paper's BIP (m, median over hands)")
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+
+    def over_hands(rows, columns) -> pd.Series:
+        return (pd.Series(rows[columns].apply(pd.to_numeric, errors="coerce")
+                          .to_numpy(dtype=float).ravel()).dropna()
+                if columns else pd.Series(dtype=float))
     for (family, method), rows in ok.groupby(["family", "method"], sort=False):
         first = _col(rows, "first_contact_body").astype(str)
         # every hand that touched, each at its first contact (the issue's "hand-to-BIP
         # distance at hand contact"; the nearer hand's alone flattered the falls where
         # one hand lands far off)
-        bip = (pd.Series(rows[hands].apply(pd.to_numeric, errors="coerce")
-                         .to_numpy(dtype=float).ravel()).dropna()
-               if hands else pd.Series(dtype=float))
+        bip = over_hands(rows, hands)
         reach = _num_col(rows, "torso_target_beyond_reach_rad") <= 1e-6
         err = _num_col(rows, "torso_orientation_error_at_impact_rad")[reach].dropna()
 
@@ -185,6 +199,9 @@ def preimpact_table(df: pd.DataFrame) -> str:
                  share("preimpact_qp_limits_relaxed", "preimpact_qp_ticks"),
                  share("preimpact_qp_limits_relaxed_to_landing",
                        "preimpact_qp_ticks_to_landing")]
+        if moved:
+            far = over_hands(rows, paper)
+            cells.insert(7, _num(far.median(), 2) if len(far) else "–")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

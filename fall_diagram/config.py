@@ -90,6 +90,15 @@ class GainQpConfig(QpSolverConfig):
     # between 0 and its bound as the joint turns where K stays (beyond the paper;
     # docs/reproduction.md, "The gain-rate weight over the families").
     damping_rate_weight: Optional[float] = None
+    # The gain-rate term inside the absorption only: for this long after the first
+    # impact of a body that selects a joint (s), its rate term weighs
+    # gain_rate_window_weight on both gains instead of gain_rate_weight and
+    # damping_rate_weight, which act after it (the gains hold through the absorption, and
+    # may stiffen at once when the body slides on after it; beyond the paper;
+    # docs/reproduction.md, "The gain-rate term inside the absorption"). None: off. Both
+    # or neither.
+    gain_rate_window: Optional[float] = None
+    gain_rate_window_weight: Optional[float] = None
     # w_t: weight of ||(K - K_prev - dK_prev) / K_n||^2 + ||(B - B_prev - dB_prev) / B_n||^2,
     # dK_prev = the previous tick's change K_prev - K_prev2 (each centre clipped to the
     # gain's box): the squared second difference of the gain profile, its discrete

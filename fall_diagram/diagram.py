@@ -475,6 +475,12 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
         if not a.qp.pd_model_band >= 0:
             raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive.qp."
                                 f"pd_model_band must be >= 0, not {a.qp.pd_model_band}")
+        window, weight = a.qp.gain_rate_window, a.qp.gain_rate_window_weight
+        if (window is None) != (weight is None) or (
+                window is not None and not (window > 0 and weight >= 0)):
+            raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive.qp."
+                                "gain_rate_window (s, > 0) and gain_rate_window_weight "
+                                f"(>= 0) go together, not {window} and {weight}")
         if a.torque_guard is not None and step is None:
             raise ScenarioError(
                 f"scenario '{scenario.name}': controller.adaptive.torque_guard runs at plant "

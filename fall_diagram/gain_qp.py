@@ -309,6 +309,13 @@ class GainQp:
         if cfg.gain_change_weight > 0 and cfg.gain_fall_weight > 0:
             raise ValueError("GainQp: gain_change_weight and gain_fall_weight share their "
                              "slacks: set one of them")
+        if (cfg.gain_rate_window is None) != (cfg.gain_rate_window_weight is None):
+            raise ValueError("GainQp: gain_rate_window and gain_rate_window_weight go "
+                             "together: set both or neither")
+        if cfg.gain_rate_window is not None and not (
+                cfg.gain_rate_window > 0 and cfg.gain_rate_window_weight >= 0):
+            raise ValueError("GainQp: gain_rate_window must be > 0 (s) and "
+                             "gain_rate_window_weight >= 0")
         self._fallback = None
         if cfg.fallback_solver is not None:
             _, solver, options, available = make_solver(
@@ -324,6 +331,7 @@ class GainQp:
         self.dK_prev: Optional[np.ndarray] = None  # the last successful tick's change
         self.dB_prev: Optional[np.ndarray] = None
         self._trend_scale: Optional[np.ndarray] = None  # this tick's per-joint factor
+        self._rate_window: Optional[np.ndarray] = None  # this tick's joints in the window
         self.last_program: Optional[_Program] = None
 
     # ---------------------------------------------------------------------------------
@@ -363,7 +371,7 @@ class GainQp:
 
     def solve(self, plant_context, contact_points, q_ref, v_ref, q_posture,
               com_target=None, gains_prev=None, tasks=(), hold=None,
-              pd_model=None, gains_trend=None) -> GainQpSolution:
+              pd_model=None, gains_trend=None, rate_window=None) -> GainQpSolution:
         """One control tick at the state stored in plant_context.
 
         contact_points: sequence of ContactPoint. q_ref, v_ref, q_posture: per actuator
@@ -384,7 +392,9 @@ class GainQp:
         tick before (zero where there is none), for the curvature term
         (config.gain_trend_weight), and optionally a third element, a per-joint factor
         on that term's weights (0: off for the joint this tick); None: this object's last
-        successful change. Never raises.
+        successful change. rate_window: per selected joint, 1 where the joint is inside
+        config.gain_rate_window (its rate term then weighs config.gain_rate_window_weight),
+        0 elsewhere; None: no joint is. Never raises.
         """
         t0 = time.perf_counter()
         self.num_ticks += 1
@@ -393,6 +403,8 @@ class GainQp:
                 self.K_prev = np.asarray(gains_prev[0], dtype=float).reshape(self.nS)
                 self.B_prev = np.asarray(gains_prev[1], dtype=float).reshape(self.nS)
             self._trend_scale = None
+            self._rate_window = (None if rate_window is None else
+                                 np.asarray(rate_window, dtype=float).reshape(self.nS) > 0.5)
             if gains_trend is not None:
                 self.dK_prev = np.asarray(gains_trend[0], dtype=float).reshape(self.nS)
                 self.dB_prev = np.asarray(gains_trend[1], dtype=float).reshape(self.nS)
@@ -683,7 +695,11 @@ class GainQp:
         cfg = self.config
         wr = cfg.gain_rate_weight
         wb = wr if cfg.damping_rate_weight is None else cfg.damping_rate_weight
-        if (wr > 0 or wb > 0) and self.K_prev is not None:
+        inside = self._rate_window
+        if inside is not None and inside.any() and cfg.gain_rate_window_weight is not None:
+            ww = float(cfg.gain_rate_window_weight)
+            wr, wb = np.where(inside, ww, wr), np.where(inside, ww, wb)
+        if (np.any(wr > 0) or np.any(wb > 0)) and self.K_prev is not None:
             self._gain_quadratic(prog, wr, wb, self.K_prev, self.B_prev)
 
     def _gain_trend_cost(self, prog) -> None:

@@ -652,6 +652,40 @@ def test_gain_trend_term_charges_a_turn_not_a_ramp():
     assert np.abs(part.K_S[~half] - ramp.K_S[~half]).max() > 100.0
 
 
+def test_gain_rate_window_weighs_the_joints_inside_it():
+    """`gain_rate_window_weight` replaces the rate term's weight on the joints the caller
+    marks inside the window (`rate_window`): those joints' gains are held as by the rate
+    term at that weight, the others move as at `gain_rate_weight`; without the marks the
+    term is the plain rate term. Both settings or neither."""
+    a = biped_case(seed=6)
+    b = biped_case(a.plant, seed=7)
+    n = len(a.selected)
+    K0, B0 = np.full(n, 600.0), np.full(n, 40.0)
+
+    def solve(window=None, **kw):
+        qp = make_gain_qp(a.plant, HardCfg(k_max=2000.0, b_max=200.0, **kw), a.selected)
+        sol = qp.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture, gains_prev=(K0, B0),
+                       rate_window=window)
+        assert sol.success
+        check_solution(b, qp, sol)
+        return sol
+
+    kw = dict(gain_rate_window=0.5, gain_rate_window_weight=1e8)
+    held = solve(gain_rate_weight=1e8)
+    free = solve()
+    assert np.abs(free.K_S - K0).max() > 300.0  # so the holds below can fail
+    half = np.arange(n) < n // 2
+    part = solve(half.astype(float), **kw)
+    # (within 25 N m/rad: the other joints' gains move the coupled optimum a little)
+    np.testing.assert_allclose(part.K_S[half], held.K_S[half], atol=25.0)
+    assert np.abs(part.K_S[~half] - held.K_S[~half]).max() > 100.0
+    # all inside: the heavy rate term everywhere; none marked: the light one (0 here)
+    np.testing.assert_allclose(solve(np.ones(n), **kw).K_S, held.K_S, atol=1.0)
+    np.testing.assert_allclose(solve(None, **kw).K_S, free.K_S, atol=1.0)
+    with pytest.raises(ValueError, match="gain_rate_window"):
+        make_gain_qp(a.plant, HardCfg(gain_rate_window=0.5), a.selected)
+
+
 def test_damping_tie_makes_one_scale_per_joint():
     """`damping_tie`: B / B_max = K / K_max on every selected joint, the solution still
     satisfying the QP's equations; the free QP splits them otherwise, so the check can

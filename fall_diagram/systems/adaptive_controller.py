@@ -442,7 +442,9 @@ class AdaptiveGains(GainController):
                 tasks=self._tasks + self._active_head_dampers(kinematics.context),
                 hold=(self.hold_after(context.get_time(), impact_times), qdd_prev, measured,
                       self._h or None), pd_model=pd_model,
-                gains_trend=(dkp[sel], dkd[sel], self._trend_scale(t_now, impact_times, sel)))
+                gains_trend=(dkp[sel], dkd[sel], self._trend_scale(t_now, impact_times, sel)),
+                rate_window=self._in_window(t_now, impact_times, sel,
+                                            self._qp_config.gain_rate_window))
         ok = solution is not None and solution.success
         if ok:  # K, B >= 0 hold to the solver's tolerance: clip its -1e-10s
             new_kp = np.maximum(solution.K_S, 0.0)
@@ -486,7 +488,13 @@ class AdaptiveGains(GainController):
         """1 for the selected motors within GainQpConfig.gain_trend_window of the first
         impact of a body that selects them (the unchained ones: of the landing), else 0;
         None when the window is off."""
-        window = self._qp_config.gain_trend_window
+        return self._in_window(t, impact_times, sel, self._qp_config.gain_trend_window)
+
+    def _in_window(self, t: float, impact_times: np.ndarray, sel: np.ndarray,
+                   window: float | None):
+        """1 for the selected motors within `window` (s) of the first impact of a body
+        that selects them (the unchained ones: of the landing), else 0; None when the
+        window is None."""
         if window is None:
             return None
         first = np.full(self.robot.nu, np.inf)

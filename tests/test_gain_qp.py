@@ -614,23 +614,34 @@ def test_damping_rate_weight_holds_b_and_leaves_k_to_the_gain_rate_weight():
     assert dk_b > dk_one
 
 
-def test_gain_trend_term_charges_a_turn_not_a_ramp():
-    """`gain_trend_weight` centres each gain on the previous one moved on by its last
-    change: a heavy weight continues the ramp (K_prev + dK), where the gain-rate term at
-    the same weight holds the gain at K_prev, as the trend term does with no change."""
+def _held_gains_case():
+    """A biped QP built at one state and solved at another, with previous gains K0, B0:
+    (solve(solve_kwargs, **config_kwargs), n, K0). For the terms on the gains' change."""
     a = biped_case(seed=6)
     b = biped_case(a.plant, seed=7)
     n = len(a.selected)
     K0, B0 = np.full(n, 600.0), np.full(n, 40.0)
-    dK, dB = np.full(n, 150.0), np.zeros(n)  # (B is pinned by the torque at this state)
 
-    def solve(trend, **kw):
+    def solve(call: dict, **kw):
         qp = make_gain_qp(a.plant, HardCfg(k_max=2000.0, b_max=200.0, **kw), a.selected)
         sol = qp.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture, gains_prev=(K0, B0),
-                       gains_trend=trend)
+                       **call)
         assert sol.success
         check_solution(b, qp, sol)
         return sol
+
+    return solve, n, K0, a
+
+
+def test_gain_trend_term_charges_a_turn_not_a_ramp():
+    """`gain_trend_weight` centres each gain on the previous one moved on by its last
+    change: a heavy weight continues the ramp (K_prev + dK), where the gain-rate term at
+    the same weight holds the gain at K_prev, as the trend term does with no change."""
+    solve_with, n, K0, _ = _held_gains_case()
+    dK, dB = np.full(n, 150.0), np.zeros(n)  # (B is pinned by the torque at this state)
+
+    def solve(trend, **kw):
+        return solve_with({"gains_trend": trend}, **kw)
 
     ramp = solve((dK, dB), gain_trend_weight=1e8)
     held = solve((0 * dK, dB), gain_trend_weight=1e8)
@@ -657,18 +668,10 @@ def test_gain_rate_window_weighs_the_joints_inside_it():
     marks inside the window (`rate_window`): those joints' gains are held as by the rate
     term at that weight, the others move as at `gain_rate_weight`; without the marks the
     term is the plain rate term. Both settings or neither."""
-    a = biped_case(seed=6)
-    b = biped_case(a.plant, seed=7)
-    n = len(a.selected)
-    K0, B0 = np.full(n, 600.0), np.full(n, 40.0)
+    solve_with, n, K0, a = _held_gains_case()
 
     def solve(window=None, **kw):
-        qp = make_gain_qp(a.plant, HardCfg(k_max=2000.0, b_max=200.0, **kw), a.selected)
-        sol = qp.solve(b.ctx, b.points, b.q_ref, b.v_ref, b.q_posture, gains_prev=(K0, B0),
-                       rate_window=window)
-        assert sol.success
-        check_solution(b, qp, sol)
-        return sol
+        return solve_with({"rate_window": window}, **kw)
 
     kw = dict(gain_rate_window=0.5, gain_rate_window_weight=1e8)
     held = solve(gain_rate_weight=1e8)

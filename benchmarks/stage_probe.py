@@ -11,7 +11,8 @@ the stage's first QP tick at or after each time: every task's weights, error g, 
 acceleration and the acceleration the QP's solution gives it (J qdd + Jdot v), the
 capture-point task's CoM, capture point, reference and ZMP command, and the qdd, bounds
 and torque of `--joints`. With `--bodies`, from the run's log: the robot's CoM, its soles,
-hands, head and torso in the world at each time. Used for the diagnoses in
+hands, head and torso in the world at each time; with `--gains MOTOR,...`, each motor's
+K, B, position and velocity at each time. Used for the diagnoses in
 docs/reproduction.md.
 """
 
@@ -122,6 +123,24 @@ def print_bodies(run, times: list[float]) -> None:
         print("  ".join(cells))
 
 
+def print_gains(run, times: list[float], motors: list[str]) -> None:
+    """Each motor's K, B, position and velocity at the plant step of each time (the log)."""
+    robot = run.fall.robot
+    plant = robot.plant
+    t, x = run.logs["t"], run.logs["state"]
+    nq = plant.num_positions()
+    for time in times:
+        i = min(int(np.searchsorted(t, time)), len(t) - 1)
+        cells = [f"t={t[i]:.3f}"]
+        for name in motors:
+            j = robot.motors.index(name)
+            joint = plant.GetJointByName(robot.model_name(name))
+            cells.append(f"{name} K {run.logs['kp'][i, j]:.1f} B {run.logs['kd'][i, j]:.2f} "
+                         f"q {x[i, joint.position_start()]:.3f} "
+                         f"v {x[i, nq + joint.velocity_start()]:+.3f}")
+        print("  ".join(cells))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("scenario", type=Path)
@@ -132,6 +151,7 @@ def main() -> None:
     p.add_argument("--stage", choices=sorted(STAGES))
     p.add_argument("--joints", default="", help="comma-separated motors to print (--stage)")
     p.add_argument("--bodies", action="store_true")
+    p.add_argument("--gains", default="", help="comma-separated motors: K, B, q, v from the log")
     args = p.parse_args()
     times = [float(v) for v in args.times.split(",")]
     scenario = load(args.scenario, args.set)
@@ -140,6 +160,8 @@ def main() -> None:
     run = simulate.run(scenario, method=args.method, duration=args.duration, record=False)
     if args.bodies:
         print_bodies(run, times)
+    if args.gains:
+        print_gains(run, times, args.gains.split(","))
     m = run.metrics
     print(f"first impact {m.get('first_impact_body')} at {m.get('impact_time_s')} s; "
           f"toppled {m.get('toppled')}; final torso tilt {m.get('final_torso_tilt_rad')}; "

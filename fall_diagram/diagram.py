@@ -38,6 +38,7 @@ from fall_diagram.drives import (
     highest_mode_frequency,
     instance_indices,
 )
+from fall_diagram.gain_qp import gain_rate_window_problem
 from fall_diagram.landing import DEFAULT_FRAMES, HANDS, Surface, box_surfaces
 from fall_diagram.reshaping import Reshaper
 from fall_diagram.robot import (
@@ -475,12 +476,10 @@ def _make_gains(robot: Robot, scenario: Scenario, method: str) -> GainController
         if not a.qp.pd_model_band >= 0:
             raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive.qp."
                                 f"pd_model_band must be >= 0, not {a.qp.pd_model_band}")
-        window, weight = a.qp.gain_rate_window, a.qp.gain_rate_window_weight
-        if (window is None) != (weight is None) or (
-                window is not None and not (window > 0 and weight >= 0)):
+        problem = gain_rate_window_problem(a.qp)  # the gain QPs are built at impacts
+        if problem:
             raise ScenarioError(f"scenario '{scenario.name}': controller.adaptive.qp."
-                                "gain_rate_window (s, > 0) and gain_rate_window_weight "
-                                f"(>= 0) go together, not {window} and {weight}")
+                                f"{problem}")
         if a.torque_guard is not None and step is None:
             raise ScenarioError(
                 f"scenario '{scenario.name}': controller.adaptive.torque_guard runs at plant "

@@ -228,6 +228,17 @@ class _Program(QpProgram):
         self.m0 = np.zeros(nv) if reduced else None
 
 
+def gain_rate_window_problem(cfg: GainQpConfig) -> str | None:
+    """What is wrong with the config's gain_rate_window and gain_rate_window_weight (both
+    or neither; a window > 0 s, a weight >= 0), or None."""
+    window, weight = cfg.gain_rate_window, cfg.gain_rate_window_weight
+    if (window is None) != (weight is None) or (
+            window is not None and not (window > 0 and weight >= 0)):
+        return ("gain_rate_window (s, > 0) and gain_rate_window_weight (>= 0) go together, "
+                f"not {window} and {weight}")
+    return None
+
+
 class GainQp:
     """The post-impact adaptive-gains QP (paper eqs. 10-15) for one plant.
 
@@ -309,13 +320,9 @@ class GainQp:
         if cfg.gain_change_weight > 0 and cfg.gain_fall_weight > 0:
             raise ValueError("GainQp: gain_change_weight and gain_fall_weight share their "
                              "slacks: set one of them")
-        if (cfg.gain_rate_window is None) != (cfg.gain_rate_window_weight is None):
-            raise ValueError("GainQp: gain_rate_window and gain_rate_window_weight go "
-                             "together: set both or neither")
-        if cfg.gain_rate_window is not None and not (
-                cfg.gain_rate_window > 0 and cfg.gain_rate_window_weight >= 0):
-            raise ValueError("GainQp: gain_rate_window must be > 0 (s) and "
-                             "gain_rate_window_weight >= 0")
+        problem = gain_rate_window_problem(cfg)
+        if problem:
+            raise ValueError(f"GainQp: {problem}")
         self._fallback = None
         if cfg.fallback_solver is not None:
             _, solver, options, available = make_solver(

@@ -740,7 +740,7 @@ class LandingPlan:
 
     def vector(self, hands: Sequence[str] = HANDS) -> np.ndarray:
         """layouts.landing_layout(hands): LANDING_HAND per hand, concatenated (18 for the
-        two hands), then each hand's paper BIP (LANDING_PAPER_BIP: equal to its BIP unless
+        two hands), then each hand's paper BIP ("<hand>.paper_bip": equal to its BIP unless
         the time-reachable rule moved it); a missing hand (or an invalid plan) gives
         surface index -1, NaN points, 0 flags."""
         return np.concatenate(
@@ -973,8 +973,7 @@ def reach_in_time(
     if not plan:
         return plan
     g = _vec3(gravity_W, "gravity")
-    top = plan.top_W
-    stick = StickModel(plan.p0_W, top, plan.d_f_W, g)
+    stick = StickModel(plan.p0_W, plan.top_W, plan.d_f_W, g)
     phi0, omega0, length = stick_rotation_state(stick, com_W, com_velocity_W)
     g_norm = float(np.linalg.norm(g))
     speed = float(arm_speed)
@@ -1056,7 +1055,8 @@ def nearest_foot_base_point(
     return p - (np.dot(p, up) - ground_height) * up
 
 
-def _frame(plant, name: str, model_instance):
+def model_frame(plant, name: str, model_instance=None):
+    """The plant's frame `name`, in `model_instance` when given."""
     if model_instance is not None:
         return plant.GetFrameByName(name, model_instance)
     return plant.GetFrameByName(name)
@@ -1099,7 +1099,7 @@ def plan_landing(
     gravity = np.asarray(plant.gravity_field().gravity_vector(), dtype=float)
 
     def X(key: str):
-        return _frame(plant, names[key], model_instance).CalcPoseInWorld(context)
+        return model_frame(plant, names[key], model_instance).CalcPoseInWorld(context)
 
     shoulders = {h: X(HAND_SHOULDER[h]).translation() for h in HANDS}
     R_WT = X("torso").rotation().matrix()
@@ -1108,7 +1108,7 @@ def plan_landing(
             raise ValueError("plan_landing needs base_point or foot_points")
         pts = []
         for sole, P in foot_points.items():
-            X_WS = _frame(plant, names.get(sole, sole), model_instance).CalcPoseInWorld(context)
+            X_WS = model_frame(plant, names.get(sole, sole), model_instance).CalcPoseInWorld(context)
             pts.append(X_WS.multiply(np.asarray(P, dtype=float).reshape(-1, 3).T).T)
         base_point = nearest_foot_base_point(np.vstack(pts), d_f, gravity, ground_height)
     return plan_landing_from_points(
@@ -1121,7 +1121,7 @@ __all__ = [
     "ArmWorkspace", "Circle", "HandLandingPlan", "ImpactPoint", "LandingCandidate",
     "LandingPlan", "Polyhedron", "StickModel", "Surface", "box_surfaces",
     "circle_plane_intersections", "closest_point", "fall_direction", "height",
-    "is_front_fall", "landing_candidates", "most_probable_impact_points",
+    "is_front_fall", "landing_candidates", "model_frame", "most_probable_impact_points",
     "nearest_foot_base_point", "pendulum_rotation_time", "placed_contains",
     "plan_hand", "plan_landing", "plan_landing_from_points", "polyhedron_volume_centroid",
     "reach_in_time", "rotation_about_axis", "select_landing", "stick_rotation_state",

@@ -16,6 +16,7 @@ from fall_diagram.landing import (
     ArmWorkspace,
     LandingPlan,
     Surface,
+    model_frame,
     plan_landing,
     reach_in_time,
 )
@@ -110,11 +111,9 @@ class LandingPointSearch(LeafSystem):
         self._reach_speed = None if reach_speed is None else float(reach_speed)
         names = dict(DEFAULT_FRAMES)
         names.update(frame_names or {})
-        self._frame = {k: (plant.GetFrameByName(names.get(k, k), model_instance)
-                           if model_instance is not None
-                           else plant.GetFrameByName(names.get(k, k)))
-                       for k in ("torso", *HANDS, *HAND_SHOULDER.values())
-                       } if reach_speed is not None else {}
+        self._frame = ({k: model_frame(plant, names.get(k, k), model_instance)
+                        for k in ("torso", *HANDS, *HAND_SHOULDER.values())}
+                       if reach_speed is not None else {})
         self._plant = plant
         self._surfaces = list(surfaces)
         self._workspace = workspace

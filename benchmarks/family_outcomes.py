@@ -35,7 +35,9 @@ def _head_cell(g: pd.DataFrame) -> str:
     head = g[g["head_contact"].fillna(False).astype(bool)]
     if not len(head):
         return "0"
-    after = head["guard_contact_times_s.head"] - head["landing_time_s"]
+    # (a family without a pre-impact stage, drops, has no landing time: none is early)
+    landing = head["landing_time_s"] if "landing_time_s" in head else float("nan")
+    after = head["guard_contact_times_s.head"] - landing
     return (f"{len(head)} ({int((after <= EARLY_HEAD_S).sum())}; "
             f"{head['head_impact_speed_mps'].max():.1f} m/s)")
 

@@ -99,6 +99,14 @@ class GainQpConfig(QpSolverConfig):
     # or neither.
     gain_rate_window: Optional[float] = None
     gain_rate_window_weight: Optional[float] = None
+    # With gain_rate_window: the window opens only at a feet-first landing, at the
+    # impacts of the soles that touch before any other impact body (a hand, a knee), for
+    # the motors those soles select; a fall that lands on the hands or knees keeps
+    # gain_rate_weight throughout, and so do the chains of later impacts. A feet-first
+    # landing is the one that must end standing, and the legs carry it (beyond the paper;
+    # docs/reproduction.md, "The gain-rate window of a feet-first landing"). False: every
+    # impact opens it.
+    gain_rate_window_feet_first: bool = False
     # w_t: weight of ||(K - K_prev - dK_prev) / K_n||^2 + ||(B - B_prev - dB_prev) / B_n||^2,
     # dK_prev = the previous tick's change K_prev - K_prev2 (each centre clipped to the
     # gain's box): the squared second difference of the gain profile, its discrete

@@ -230,12 +230,15 @@ class _Program(QpProgram):
 
 def gain_rate_window_problem(cfg: GainQpConfig) -> str | None:
     """What is wrong with the config's gain_rate_window and gain_rate_window_weight (both
-    or neither; a window > 0 s, a weight >= 0), or None."""
+    or neither; a window > 0 s, a weight >= 0; gain_rate_window_feet_first only with
+    them), or None."""
     window, weight = cfg.gain_rate_window, cfg.gain_rate_window_weight
     if (window is None) != (weight is None) or (
             window is not None and not (window > 0 and weight >= 0)):
         return ("gain_rate_window (s, > 0) and gain_rate_window_weight (>= 0) go together, "
                 f"not {window} and {weight}")
+    if cfg.gain_rate_window_feet_first and window is None:
+        return "gain_rate_window_feet_first needs gain_rate_window and its weight"
     return None
 
 

@@ -422,3 +422,45 @@ def test_contact_hold_keeps_a_bounced_off_body_in_the_gain_qp_contacts():
     used, now, held = ticks(0.05)
     assert np.array_equal(used, held)  # the held bodies' points, no others
     assert np.count_nonzero(used > now) >= 3  # the hold acted
+
+
+def test_the_feet_first_rate_window_opens_only_at_a_landing_on_the_soles():
+    """`gain_rate_window_feet_first`: the window of the heavy rate term opens at the soles'
+    impacts when they come before any hand or knee (the legs' motors, for the window's
+    length), and not at all in a fall that lands on a hand first, whose later sole
+    impacts open nothing; without the option every impact opens it for its chain."""
+    from fall_diagram.diagram import MakeFallDiagram
+
+    extra = """
+  controller:
+    adaptive:
+      qp: {gain_rate_window: 0.5, gain_rate_window_weight: 3.0e+7,
+           gain_rate_window_feet_first: %s}
+"""
+    ctrl = MakeFallDiagram(drop_scenario(0.1, extra % "true"), method="adaptive").gains
+    every = MakeFallDiagram(drop_scenario(0.1, extra % "false"), method="adaptive").gains
+    robot = ctrl.robot
+    names = [b.name for b in robot.impact_bodies]
+    legs = np.array(robot.chain_motors_of_bodies([names.index("r_sole"),
+                                                  names.index("l_sole")]))
+    arm = np.array(robot.chain_motors_of_bodies([names.index("r_hand")]))
+    sel = np.union1d(legs, arm)
+    in_legs = np.isin(sel, legs)
+
+    def times(**t):
+        out = -np.ones(len(names))
+        for name, value in t.items():
+            out[names.index(name)] = value
+        return out
+
+    window = 0.5
+    # a drop: the soles at 0.45 s, a hand later at 0.6 s
+    drop = times(r_sole=0.45, l_sole=0.452, r_hand=0.6)
+    inside = ctrl._in_window(0.7, drop, sel, window)
+    assert inside[in_legs].all() and not inside[~in_legs].any()
+    assert not ctrl._in_window(0.96, drop, sel, window).any()  # 0.5 s after the soles
+    assert every._in_window(0.7, drop, sel, window).all()  # the hand's chain too
+    # a push onto the hands: the hand at 1.0 s, the soles re-touch after it
+    push = times(r_hand=1.0, r_sole=1.2, l_sole=1.3)
+    assert not ctrl._in_window(1.25, push, sel, window).any()
+    assert every._in_window(1.25, push, sel, window).all()

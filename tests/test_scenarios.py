@@ -124,6 +124,8 @@ def test_joint_outside_limits_is_reported(tmp_path):
     ("{adaptive: {qp: {gain_rate_window: 0.3}}}", "qp.gain_rate_window .s, > 0. and gain_"),
     ("{adaptive: {qp: {gain_rate_window: 0.0, gain_rate_window_weight: 1.0}}}",
      "qp.gain_rate_window .s, > 0. and gain_"),
+    ("{adaptive: {qp: {gain_rate_window_feet_first: true}}}",
+     "qp.gain_rate_window_feet_first needs gain_rate_window"),
     ("{freeze_at_landing: trunk}", "controller.freeze_at_landing must be 'none', 'unchained'"),
     ("{adaptive: {head_clearance_weight: -1.0}}", "adaptive.head_clearance_weight must be"),
     ("{adaptive: {recovery: {enabled: true, bodies: [r_palm]}}}",

@@ -494,17 +494,26 @@ class AdaptiveGains(GainController):
                    window: float | None):
         """1 for the selected motors within `window` (s) of the first impact of a body
         that selects them (the unchained ones: of the landing), else 0; None when the
-        window is None."""
+        window is None. With the config's gain_rate_window_feet_first, only the soles
+        that touched before any other impact body open it (for their chains' motors)."""
         if window is None:
             return None
         first = np.full(self.robot.nu, np.inf)
-        for k in np.flatnonzero(impact_times >= 0):
+        touched = np.flatnonzero(impact_times >= 0)
+        landed = impact_times[self._landing_bodies]
+        landed = landed[landed >= 0]
+        feet_first = self._qp_config.gain_rate_window_feet_first
+        if feet_first:
+            landing = landed.min() if len(landed) else np.inf
+            touched = [k for k in touched
+                       if k not in self._landing_bodies and impact_times[k] < landing]
+        for k in touched:
             m = self._body_motors[k]
             first[m] = np.minimum(first[m], impact_times[k])
-        landed = impact_times[self._landing_bodies]
-        if len(self._unchained) and np.any(landed >= 0):
-            first[self._unchained] = np.minimum(first[self._unchained], landed[landed >= 0].min())
-        return (t - first[sel] < window).astype(float)
+        if len(self._unchained) and len(landed) and not feet_first:
+            first[self._unchained] = np.minimum(first[self._unchained], landed.min())
+        age = t - first[sel]  # inf where no body that opens the window selects the motor
+        return (np.isfinite(age) & (age < window)).astype(float)
 
     def touching_points(self, ctx, in_contact: list[int]) -> list[ContactPoint]:
         """The contact points of the touching impact bodies, each body's with the normal of

@@ -704,11 +704,14 @@ def MakeFallDiagram(
                                       ConstantVectorSource(np.zeros(robot.nu)))
         builder.Connect(idle.get_output_port(), plant.get_actuation_input_port(model_instance))
     if scenario.pushes:
-        try:
-            pushes = [(robot.body(p.body).index(), p.point, p.force, p.start, p.duration)
-                      for p in scenario.pushes]
-        except ValueError as e:
-            raise ScenarioError(f"scenario '{scenario.name}': field 'pushes': {e}") from None
+        pushes = []
+        for i, p in enumerate(scenario.pushes):
+            try:
+                body = robot.body(p.body)
+            except ValueError as e:
+                raise ScenarioError(
+                    f"scenario '{scenario.name}': field 'pushes[{i}].body': {e}") from None
+            pushes.append((body.index(), p.point, p.force, p.start, p.duration))
         pusher = builder.AddNamedSystem("pushes", Pushes(pushes))
         builder.Connect(pusher.GetOutputPort("spatial_forces"),
                         plant.get_applied_spatial_force_input_port())

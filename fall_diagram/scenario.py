@@ -99,7 +99,7 @@ def load_scenario(
         raise ScenarioError(f"{where}: scenario '{scenario_name}': {_explain(e)}") from None
     scenario.name = scenario_name
     scenario.base_dir = str(Path(filename).resolve().parent) if filename else str(Path.cwd())
-    validate_scenario(scenario, where)
+    validate_scenario(scenario, f"{where}: scenario '{scenario_name}'")
     return scenario
 
 

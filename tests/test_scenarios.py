@@ -72,6 +72,8 @@ def write(tmp_path: Path, text: str) -> Path:
         ("s:\n  environment: {boxes: [{name: t, sise: [1.0, 1.0, 1.0]}]}\n",
          "unknown field 'environment.boxes[0].sise'"),
         ("s:\n  pushes: [{body: torso, force: [1.0, 2.0]}]\n", "pushes[0].force"),
+        # the range checks name the scenario too
+        ("s:\n  initial: {drop_height: -1.0}\n", "scenario 's': field 'initial.drop_height'"),
         ("s:\n  environment: {floor_stiffness: 1e6}\n", "write e.g. 1.0e+6"),
         # the loader's fields: refused, not silently replaced
         ("s:\n  base_dir: /elsewhere\n", "field 'base_dir' is set by the loader"),
@@ -101,6 +103,16 @@ def test_unknown_joint_name_is_reported(tmp_path):
 
     path = write(tmp_path, "s:\n  initial: {joint_positions: {R_KNEE: 0.3}}\n")
     with pytest.raises(ScenarioError, match="R_KNEE"):
+        MakeFallDiagram(load_scenario(path))
+
+
+def test_a_push_on_a_missing_body_names_the_push(tmp_path):
+    from fall_diagram.diagram import MakeFallDiagram
+
+    path = write(tmp_path, "s:\n  pushes:\n  - {body: torso, force: [1.0, 0.0, 0.0]}\n"
+                           "  - {body: torsoo, force: [1.0, 0.0, 0.0]}\n")
+    with pytest.raises(ScenarioError, match=r"field 'pushes\[1\]\.body': the model has no "
+                                            "link 'torsoo'"):
         MakeFallDiagram(load_scenario(path))
 
 

@@ -861,11 +861,16 @@ def plan_hand(
     )  # fmt: skip
 
 
-def is_front_fall(R_WT, d_f_W) -> bool:
-    """Front fall when the torso's forward axis (x) points along d_f (dot > 0)."""
-    return bool(
-        np.dot(np.asarray(R_WT, dtype=float).reshape(3, 3)[:, 0], _vec3(d_f_W, "d_f")) > 0.0
-    )
+def is_front_fall(R_WT, d_f_W, up_W=(0.0, 0.0, 1.0)) -> bool:
+    """Front fall when the torso's lateral axis (y) is nearer the front fall's target for
+    it, up x d_f, than the back fall's, -(up x d_f): the nearer of the orientation task's
+    two targets (IV-C.1, Fig. 3; docs/landing.md). For an upright torso this is its
+    forward axis (x) pointing along d_f; unlike x, y stays put as the torso pitches into
+    a front or back fall, where x tips towards the vertical and its horizontal part, by
+    which the choice was made before, shrinks to noise late in a fall."""
+    R = np.asarray(R_WT, dtype=float).reshape(3, 3)
+    target = np.cross(np.asarray(up_W, dtype=float), _vec3(d_f_W, "d_f"))
+    return bool(np.dot(R[:, 1], target) > 0.0)
 
 
 def plan_landing_from_points(
@@ -890,7 +895,7 @@ def plan_landing_from_points(
     if front is None:
         if R_WT is None:
             raise ValueError("give R_WT or front")
-        front = is_front_fall(R_WT, stick.d_f_W)
+        front = is_front_fall(R_WT, stick.d_f_W, stick.up_W)
     hands = {
         h: plan_hand(h, stick, p, surfaces, workspace, bool(front), orientation, R_WT,
                      entering_only, tol)

@@ -499,3 +499,30 @@ def test_reach_in_time_moves_an_unreachable_bip_down_the_wall():
     # the time since the detection counts towards the turn
     _, _, _, later = _wall_case(arm_speed=3.0, elapsed=0.1)
     assert later.hands["r_hand"].bip_W[2] > fast.hands["r_hand"].bip_W[2]
+
+
+def test_front_or_back_is_the_nearer_torso_target_even_when_the_torso_tips():
+    """`is_front_fall`: front when the torso's lateral axis y is nearer up x d_f than its
+    opposite. Upright, that is the forward axis x pointing along d_f (every heading); a
+    torso tipped far into a sideways fall, its x nearly vertical and its horizontal part
+    across d_f, keeps the choice its y gives (the old rule, x . d_f > 0, flipped there
+    just before the hands landed)."""
+    from fall_diagram.landing import is_front_fall
+
+    d_f = np.array([0.0, 1.0, 0.0])
+    for yaw in np.linspace(-np.pi, np.pi, 37):
+        c, s = np.cos(yaw), np.sin(yaw)
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        if abs(R[:, 0] @ d_f) > 1e-9:
+            assert is_front_fall(R, d_f) == bool(R[:, 0] @ d_f > 0), yaw
+    # a sideways fall 12 ms before the hands land (push 600 N along +y): x points down,
+    # its horizontal part along world x, and y is 0.59 rad from the front target -x
+    x = np.array([0.48, -0.01, -0.88])
+    y = np.array([-0.83, 0.32, -0.45])
+    x /= np.linalg.norm(x)
+    y = y - (y @ x) * x
+    y /= np.linalg.norm(y)
+    R = np.column_stack([x, y, np.cross(x, y)])
+    assert R[:, 0] @ d_f < 0  # the forward axis alone would call it a back fall
+    assert is_front_fall(R, d_f)
+    assert not is_front_fall(R, -d_f)

@@ -477,12 +477,14 @@ def test_a_diagonal_backward_push_the_floor_dampers_slow_the_head_down():
     hands land first near their BIPs, then the robot settles on its back and its head
     sinks towards the floor. With the head's floor dampers (reshaping.head_clearance_floor,
     the default) the neck and chest hold it up: it touches slower than without them, or
-    not at all (drake 1.58 with DAQP: no contact against 0.16 m/s; drake 1.51.1 with
-    Clarabel: 0.11 against 0.27 m/s). The dampers act through the joints that follow the
-    pre-impact stage after the landing: this test runs the stage as it was before the
-    landing posture's margin (joint_limit_margin 0). With the default margin (0.1 rad)
-    this fall lands with more range left and the head stays off the floor without the
-    dampers too. All three runs keep the post-impact stage as it was when this was
+    not at all. The dampers act through the joints that follow the pre-impact stage after
+    the landing, with the landing posture's margin (joint_limit_margin, 0.1 rad) as
+    without it (0): at 7580cd5, drake 1.58 with DAQP 0.23 against 0.43 m/s and 0.20
+    against 0.29; drake 1.51.1 with Clarabel 0.20 against 0.37 and 0.16 against 0.26
+    (before 7580cd5's front-or-back rule the head stayed off the floor with the margin and
+    without the dampers: the old rule's plan turned to a front fall at 1.83 s, the robot
+    lying on its back, and back at 2.07 s, and the tasks of that plan held the head up;
+    the lateral-axis rule keeps the back fall). All four runs keep the post-impact stage as it was when this was
     measured: the chest and neck on the pre-impact stage after the landing
     (select_unchained_at_landing off; with the trunk in the gain QP's S, the default, the
     gain QP's own head dampers act instead: the next test), no recovery after the
@@ -504,19 +506,20 @@ def test_a_diagonal_backward_push_the_floor_dampers_slow_the_head_down():
             s.controller.reshaping.qp.joint_limit_margin = 0.0
         return run(s, "adaptive", record=False).metrics
 
-    with_dampers, without = fall(True), fall(False)
-    assert not fall(False, defaults=True)["head_contact"]
     assert load_scenario(SCENARIOS / "push_forward.yaml").controller.reshaping \
         .head_clearance_floor
-    for m in (with_dampers, without):
-        assert m["first_contact_body"] in ("r_hand", "l_hand"), m["impact_times_s"]
-        assert m["first_hand_contact_to_bip_m"][m["first_contact_body"]] <= 0.15
-        assert m["sim_time_s"] > m["landing_time_s"] + 1.5
-    # the event this test is about: without the dampers the head lands on the floor
-    assert without["head_contact"] and without["guard_contact_times_s"]["head"] > \
-        without["landing_time_s"] + 0.5
-    speed = with_dampers["head_impact_speed_mps"] if with_dampers["head_contact"] else 0.0
-    assert speed < without["head_impact_speed_mps"], (speed, without["head_impact_speed_mps"])
+    for margin in (False, True):
+        with_dampers, without = fall(True, defaults=margin), fall(False, defaults=margin)
+        for m in (with_dampers, without):
+            assert m["first_contact_body"] in ("r_hand", "l_hand"), m["impact_times_s"]
+            assert m["first_hand_contact_to_bip_m"][m["first_contact_body"]] <= 0.15
+            assert m["sim_time_s"] > m["landing_time_s"] + 1.5
+        # the event this test is about: without the dampers the head lands on the floor
+        assert without["head_contact"] and without["guard_contact_times_s"]["head"] > \
+            without["landing_time_s"] + 0.5, margin
+        speed = with_dampers["head_impact_speed_mps"] if with_dampers["head_contact"] else 0.0
+        assert speed < without["head_impact_speed_mps"], (
+            margin, speed, without["head_impact_speed_mps"])
 
 
 def test_with_the_trunk_in_the_gain_qp_its_head_dampers_slow_the_head_down():

@@ -269,6 +269,8 @@ class GainQp:
                 f"GainQp: unknown contact_velocity_mode {cfg.contact_velocity_mode!r}")
         if cfg.num_generators < 3:
             raise ValueError("GainQp: num_generators must be >= 3")
+        if cfg.contact_tangents not in ("world", "body"):
+            raise ValueError("GainQp: contact_tangents must be 'world' or 'body'")
         if cfg.engagement_mode not in ("either", "stiffness"):
             raise ValueError(f"GainQp: unknown engagement_mode {cfg.engagement_mode!r}")
         if cfg.k_scale <= 0 or cfg.b_scale <= 0:
@@ -370,7 +372,8 @@ class GainQp:
     def _program(self, contact_points):
         key = (ContactSet.key(contact_points), self.selected_joints)
         return self._cache.get(key, lambda build_id: _Program(
-            self, ContactSet(self.plant, contact_points, self.config.num_generators),
+            self, ContactSet(self.plant, contact_points, self.config.num_generators,
+                             self.config.contact_tangents),
             build_id))
 
     @staticmethod
@@ -461,7 +464,7 @@ class GainQp:
         H, C = dynamics_terms(plant, ctx, self._damped)
         contacts = prog.contacts
         contacts.update_jacobians(plant, ctx)
-        normals_changed = contacts.set_normals(normals, cfg.friction_coefficient)
+        normals_changed = contacts.set_normals(normals, cfg.friction_coefficient, ctx)
         Acv, cv_lo, cv_hi = prog.velocity_rows.update(plant, ctx, v, self.control_period,
                                                       normals_changed)
         self.posture.set_target(q_posture)

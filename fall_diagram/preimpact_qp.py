@@ -187,6 +187,8 @@ class PreImpactQp:
                              f"{cfg.joint_limit_mode!r}")
         if cfg.num_generators < 3:
             raise ValueError("PreImpactQp: num_generators must be >= 3")
+        if cfg.contact_tangents not in ("world", "body"):
+            raise ValueError("PreImpactQp: contact_tangents must be 'world' or 'body'")
         if not self.control_period > 0:
             raise ValueError("PreImpactQp: control_period must be > 0")
         if not cfg.joint_limit_horizon > 0:
@@ -248,7 +250,8 @@ class PreImpactQp:
     def _program(self, contact_points, npairs: int):
         key = (core.ContactSet.key(contact_points), int(npairs))
         return self._cache.get(key, lambda build_id: _Program(
-            self, core.ContactSet(self.plant, contact_points, self.config.num_generators),
+            self, core.ContactSet(self.plant, contact_points, self.config.num_generators,
+                                  self.config.contact_tangents),
             npairs, build_id))
 
     # ---------------------------------------------------------------------------------
@@ -317,7 +320,7 @@ class PreImpactQp:
         contacts = prog.contacts
         contacts.update_jacobians(plant, ctx)
         Ac, bc = prog.contact_rows.update(ctx)
-        contacts.set_normals(normals, cfg.friction_coefficient)
+        contacts.set_normals(normals, cfg.friction_coefficient, ctx)
         JtG = contacts.Jc.T @ contacts.Gb  # (nv, nl)
         t_dyn1 = time.perf_counter()
 

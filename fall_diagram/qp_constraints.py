@@ -62,10 +62,13 @@ class ContactVelocityRows:
         normals = contacts.normals
         self._R3 = np.zeros((3 * nc, 3 * nc))
         self._Nb = np.zeros((nc, 3 * nc))
+        t = contacts.tangents_W  # None: the world construction
         for i in range(nc):
-            self._R3[3 * i:3 * i + 3, 3 * i:3 * i + 3] = contact_rotation(normals[i])
+            self._R3[3 * i:3 * i + 3, 3 * i:3 * i + 3] = contact_rotation(
+                normals[i], None if t is None else t[i])
             self._Nb[i, 3 * i:3 * i + 3] = normals[i]
-        self._R_body = [contact_rotation(normals[rows[::3] // 3].mean(axis=0))
+        self._R_body = [contact_rotation(normals[rows[::3] // 3].mean(axis=0),
+                                         None if t is None else t[rows[0] // 3])
                         for (_, _, rows, _) in contacts.groups]
 
     def update(self, plant, ctx, v: np.ndarray, dT: float, normals_changed: bool):

@@ -116,28 +116,49 @@ class ContactPoint:
     normal_W: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 1.0])
 
 
-def friction_cone_generators(normal_W, mu: float, num_generators: int) -> np.ndarray:
-    """Unit generators (3 x Ng) of the linearized cone around normal_W: normalise(n + mu t_k)."""
+def _tangent(n: np.ndarray, tangent_W) -> Optional[np.ndarray]:
+    """tangent_W projected on the plane normal to n and normalised; None when it is None or
+    (nearly) along n."""
+    if tangent_W is None:
+        return None
+    t = np.asarray(tangent_W, dtype=float).reshape(3)
+    t = t - float(t @ n) * n
+    nt = float(np.linalg.norm(t))
+    return t / nt if nt > 1e-6 else None
+
+
+def friction_cone_generators(normal_W, mu: float, num_generators: int,
+                             tangent_W=None) -> np.ndarray:
+    """Unit generators (3 x Ng) of the linearized cone around normal_W: normalise(n + mu t_k).
+
+    The first generator leans along tangent_W projected on the contact plane (a body's x
+    axis: the pyramid turns with the body); None, or a tangent along n: the world
+    construction (n crossed with the world axis least aligned with n)."""
     n = np.asarray(normal_W, dtype=float).reshape(3)
     n = n / np.linalg.norm(n)
-    # A tangent not parallel to n: cross with the world axis least aligned with n.
-    a = np.zeros(3)
-    a[int(np.argmin(np.abs(n)))] = 1.0
-    t1 = np.cross(n, a)
-    t1 /= np.linalg.norm(t1)
+    t1 = _tangent(n, tangent_W)
+    if t1 is None:
+        # A tangent not parallel to n: cross with the world axis least aligned with n.
+        a = np.zeros(3)
+        a[int(np.argmin(np.abs(n)))] = 1.0
+        t1 = np.cross(n, a)
+        t1 /= np.linalg.norm(t1)
     t2 = np.cross(n, t1)
     th = 2.0 * np.pi * np.arange(num_generators) / num_generators
     g = n[:, None] + mu * (np.outer(t1, np.cos(th)) + np.outer(t2, np.sin(th)))
     return g / np.linalg.norm(g, axis=0)
 
 
-def contact_rotation(normal_W) -> np.ndarray:
-    """Rows (t1, t2, n): world -> a contact frame whose z is the unit normal."""
+def contact_rotation(normal_W, tangent_W=None) -> np.ndarray:
+    """Rows (t1, t2, n): world -> a contact frame whose z is the unit normal; t1 along
+    tangent_W projected on the contact plane, or (None) from the world axes."""
     n = np.asarray(normal_W, dtype=float)
     n = n / np.linalg.norm(n)
-    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    t1 = np.cross(n, a)
-    t1 /= np.linalg.norm(t1)
+    t1 = _tangent(n, tangent_W)
+    if t1 is None:
+        a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        t1 = np.cross(n, a)
+        t1 /= np.linalg.norm(t1)
     return np.vstack([t1, np.cross(n, t1), n])
 
 
@@ -176,9 +197,15 @@ class ContactSet:
     (3 nc x nv) and ``Jdv`` (3 nc) the stacked world translational Jacobians and bias
     accelerations of the points (``update_jacobians``)."""
 
-    def __init__(self, plant, contact_points: Sequence[ContactPoint], num_generators: int):
+    def __init__(self, plant, contact_points: Sequence[ContactPoint], num_generators: int,
+                 tangents: str = "world"):
+        if tangents not in ("world", "body"):
+            raise ValueError(f"contact_tangents must be 'world' or 'body', not {tangents!r}")
         self.nc = len(contact_points)
         self.ng = int(num_generators)
+        self.tangents = tangents
+        # each point's cone tangent (world; the x axis of its frame, "body"), or None
+        self.tangents_W: Optional[np.ndarray] = None
         grouped: OrderedDict = OrderedDict()
         for i, c in enumerate(contact_points):
             grouped.setdefault(c.body_name, []).append(
@@ -204,15 +231,24 @@ class ContactSet:
         return (tuple(c.body_name for c in contact_points),
                 np.ascontiguousarray(p, dtype=float).tobytes())
 
-    def set_normals(self, normals: np.ndarray, mu: float) -> bool:
-        """Recomputes the friction generators when the normals change; True if they did."""
-        if self.normals is not None and np.array_equal(normals, self.normals):
+    def set_normals(self, normals: np.ndarray, mu: float, ctx=None) -> bool:
+        """Recomputes the friction generators when the normals change, and with tangents
+        "body" at every call (the bodies turn; needs the plant context ctx); True if they
+        were recomputed."""
+        if self.tangents == "body":
+            if ctx is None:
+                raise ValueError("ContactSet: tangents 'body' need the plant context")
+            t = np.empty((self.nc, 3))
+            for frame, _, rows, _ in self.groups:
+                t[rows[::3] // 3] = frame.CalcRotationMatrixInWorld(ctx).matrix()[:, 0]
+            self.tangents_W = t
+        elif self.normals is not None and np.array_equal(normals, self.normals):
             return False
         self.normals = normals.copy()
         ng = self.ng
         for i in range(self.nc):
-            self.Gb[3 * i:3 * i + 3, ng * i:ng * (i + 1)] = \
-                friction_cone_generators(normals[i], mu, ng)
+            self.Gb[3 * i:3 * i + 3, ng * i:ng * (i + 1)] = friction_cone_generators(
+                normals[i], mu, ng, None if self.tangents_W is None else self.tangents_W[i])
         return True
 
     def update_jacobians(self, plant, ctx) -> None:

@@ -279,6 +279,11 @@ def validate_scenario(s: Scenario, where: str) -> None:
     _check(len(s.initial.base_xy) == 2, where, "initial.base_xy", "needs 2 numbers")
     _check(len(s.initial.base_velocity) == 3, where, "initial.base_velocity", "needs 3 numbers")
     _check(s.initial.drop_height >= 0, where, "initial.drop_height", "must be >= 0")
+    for path, qp in (("controller.reshaping.qp", c.reshaping.qp), ("controller.flight.qp",
+                     c.flight.qp), ("controller.adaptive.qp", c.adaptive.qp),
+                     ("controller.adaptive.stance.qp", c.adaptive.stance.qp)):
+        _check(qp.contact_tangents in ("world", "body"), where, f"{path}.contact_tangents",
+               f"must be 'world' or 'body', not {qp.contact_tangents!r}")
     _check(s.environment.floor_friction > 0, where, "environment.floor_friction", "must be > 0")
     _check(s.environment.floor_stiffness > 0, where, "environment.floor_stiffness", "must be > 0")
     for field in ("pad_stiffness", "pad_dissipation"):

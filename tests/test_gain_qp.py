@@ -970,3 +970,37 @@ def test_gain_fall_weight_lets_gains_rise_and_holds_their_falls():
     with pytest.raises(ValueError, match="gain_fall_weight"):
         make_gain_qp(a.plant, HardCfg(gain_fall_weight=1.0, gain_change_weight=1.0),
                      a.selected)
+
+
+def test_friction_cone_tangents_from_a_body_axis_turn_the_pyramid_with_it():
+    """`friction_cone_generators(..., tangent_W)` and `contact_rotation(..., tangent_W)`:
+    the pyramid and the contact frame turned about the normal by the tangent's angle (the
+    first generator leans along the tangent's projection on the contact plane); without a
+    tangent, or with one along the normal, the world construction, whose pyramid on the
+    floor has its edges along world x and y whatever the body's heading."""
+    from fall_diagram.qp_core import contact_rotation, friction_cone_generators
+
+    n = np.array([0.0, 0.0, 1.0])
+    mu, ng = 0.7, 4
+    world = friction_cone_generators(n, mu, ng)
+    # the world pyramid's tangential parts lie along +-x and +-y
+    tang = world[:2] / np.linalg.norm(world[:2], axis=0)
+    np.testing.assert_allclose(np.sort(np.abs(tang).max(axis=0)), np.ones(ng), atol=1e-12)
+    np.testing.assert_array_equal(friction_cone_generators(n, mu, ng, n), world)
+    for a in (0.3, np.pi / 4, 2.0):
+        c, s = np.cos(a), np.sin(a)
+        Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        # a tilted body x axis: only its projection on the contact plane counts
+        x_B = Rz @ np.array([np.cos(0.4), 0.0, np.sin(0.4)])
+        g = friction_cone_generators(n, mu, ng, x_B)
+        np.testing.assert_allclose(g, Rz @ friction_cone_generators(n, mu, ng, [1, 0, 0]),
+                                   atol=1e-12)
+        np.testing.assert_allclose(g[:, 0], (n + mu * Rz[:, 0]) / np.hypot(1.0, mu),
+                                   atol=1e-12)
+        R = contact_rotation(n, x_B)
+        np.testing.assert_allclose(R[0], Rz[:, 0], atol=1e-12)
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(R[2], n, atol=1e-12)
+    # unit generators, inside the cone at its edge
+    np.testing.assert_allclose(np.linalg.norm(g, axis=0), 1.0, atol=1e-12)
+    np.testing.assert_allclose(g[2], 1.0 / np.hypot(1.0, mu), atol=1e-12)

@@ -836,3 +836,41 @@ def test_a_back_to_the_wall_starts_no_lean_unless_asked():
     assert started is None and t_hand < 0.8
     started, t_hand = lean_start(False)
     assert started is not None and t_hand < started < t_hand + 0.1
+
+
+def test_body_tangents_make_the_push_the_same_whatever_the_robots_heading():
+    """The QPs' friction pyramids and one-sided contact frames from each contact body's x
+    axis (`contact_tangents: body` in the four QP configs): the forward push turned with
+    the robot by 45 degrees about the vertical is the same fall (first hand and its time,
+    stop arrivals, the 10 ms IMU peak within 10 %; the plant's friction is isotropic).
+    With the world's axes (the default) the 45-degree fall is another one (the other hand
+    first, two stop arrivals: drake 1.58 with DAQP and 1.51.1 with Clarabel alike),
+    docs/gain_qp.md."""
+    import math
+
+    from fall_diagram.simulate import run
+
+    def fall(yaw: float, tangents: str):
+        s = load_scenario(SCENARIOS / "push_forward.yaml")
+        s.initial.base_rpy = [0.0, 0.0, yaw]
+        fx, fy, fz = s.pushes[0].force
+        s.pushes[0].force = [fx * math.cos(yaw) - fy * math.sin(yaw),
+                             fx * math.sin(yaw) + fy * math.cos(yaw), fz]
+        c = s.controller
+        for qp in (c.reshaping.qp, c.flight.qp, c.adaptive.qp, c.adaptive.stance.qp):
+            qp.contact_tangents = tangents
+        m = run(s, "adaptive", record=False).metrics
+        assert m["qp_failures"] == 0 and m["preimpact_qp_failures"] == 0
+        assert m["sim_time_s"] > m["first_contact_time_s"] + 1.5  # well past the landing
+        return m
+
+    def outcome(m):
+        return m["first_contact_body"], m["stop_arrivals"]
+
+    body = [fall(yaw, "body") for yaw in (0.0, math.pi / 4)]
+    assert outcome(body[0]) == outcome(body[1])
+    assert abs(body[0]["first_contact_time_s"] - body[1]["first_contact_time_s"]) < 1.5e-3
+    peaks = [m["peak_imu_accel_z_filtered_mps2"] for m in body]
+    assert abs(peaks[0] - peaks[1]) < 0.1 * peaks[0], peaks
+    world = [fall(yaw, "world") for yaw in (0.0, math.pi / 4)]
+    assert outcome(world[0]) != outcome(world[1])

@@ -74,6 +74,10 @@ def write(tmp_path: Path, text: str) -> Path:
         ("s:\n  pushes: [{body: torso, force: [1.0, 2.0]}]\n", "pushes[0].force"),
         # the range checks name the scenario too
         ("s:\n  initial: {drop_height: -1.0}\n", "scenario 's': field 'initial.drop_height'"),
+        ("s:\n  controller: {adaptive: {qp: {contact_tangents: bodies}}}\n",
+         "field 'controller.adaptive.qp.contact_tangents': must be 'world' or 'body'"),
+        ("s:\n  controller: {reshaping: {qp: {contact_tangents: x}}}\n",
+         "field 'controller.reshaping.qp.contact_tangents'"),
         ("s:\n  environment: {floor_stiffness: 1e6}\n", "write e.g. 1.0e+6"),
         # the loader's fields: refused, not silently replaced
         ("s:\n  base_dir: /elsewhere\n", "field 'base_dir' is set by the loader"),

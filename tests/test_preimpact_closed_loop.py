@@ -859,9 +859,10 @@ def test_body_tangents_make_the_push_the_same_whatever_the_robots_heading():
         c = s.controller
         for qp in (c.reshaping.qp, c.flight.qp, c.adaptive.qp, c.adaptive.stance.qp):
             qp.contact_tangents = tangents
+        s.duration = 1.6  # the landing at 0.87 s, its absorption and stop arrivals
         m = run(s, "adaptive", record=False).metrics
         assert m["qp_failures"] == 0 and m["preimpact_qp_failures"] == 0
-        assert m["sim_time_s"] > m["first_contact_time_s"] + 1.5  # well past the landing
+        assert m["sim_time_s"] > m["first_contact_time_s"] + 0.7
         return m
 
     def outcome(m):

@@ -96,3 +96,17 @@ def drop_run(method: str, duration: float = 1.2, extra: str = ""):
 @pytest.fixture
 def repo() -> Path:
     return REPO
+
+
+def joint_moved(runs, joint: str, until: float) -> list:
+    """Per run, how far `joint` moved from the run's fall detection to time `until`."""
+    import numpy as np
+
+    moved = []
+    for r in runs:
+        i = r.fall.robot.plant.GetJointByName(joint).position_start()
+        t, x = r.logs["t"], r.logs["state"]
+        k0 = int(np.searchsorted(t, r.metrics["detection_time_s"]))
+        k1 = int(np.searchsorted(t, until))
+        moved.append(x[k1, i] - x[k0, i])
+    return moved

@@ -13,6 +13,8 @@ from typing import Optional, Union
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 METHODS = ("stiff", "oneshot", "zero", "adaptive")
+# The choices of the QP configs' contact_tangents (qp_core.ContactSet).
+CONTACT_TANGENTS = ("world", "body")
 
 
 # --------------------------------------------------------------------------------------

@@ -55,7 +55,7 @@ from typing import Optional
 
 import numpy as np
 
-from fall_diagram.config import GainQpConfig
+from fall_diagram.config import CONTACT_TANGENTS, GainQpConfig
 from fall_diagram.qp_constraints import ContactVelocityRows
 from fall_diagram.qp_core import (
     ActuatorMap,
@@ -269,8 +269,8 @@ class GainQp:
                 f"GainQp: unknown contact_velocity_mode {cfg.contact_velocity_mode!r}")
         if cfg.num_generators < 3:
             raise ValueError("GainQp: num_generators must be >= 3")
-        if cfg.contact_tangents not in ("world", "body"):
-            raise ValueError("GainQp: contact_tangents must be 'world' or 'body'")
+        if cfg.contact_tangents not in CONTACT_TANGENTS:
+            raise ValueError(f"GainQp: contact_tangents must be one of {CONTACT_TANGENTS}")
         if cfg.engagement_mode not in ("either", "stiffness"):
             raise ValueError(f"GainQp: unknown engagement_mode {cfg.engagement_mode!r}")
         if cfg.k_scale <= 0 or cfg.b_scale <= 0:

@@ -187,8 +187,9 @@ class PreImpactQp:
                              f"{cfg.joint_limit_mode!r}")
         if cfg.num_generators < 3:
             raise ValueError("PreImpactQp: num_generators must be >= 3")
-        if cfg.contact_tangents not in ("world", "body"):
-            raise ValueError("PreImpactQp: contact_tangents must be 'world' or 'body'")
+        if cfg.contact_tangents not in core.CONTACT_TANGENTS:
+            raise ValueError(
+                f"PreImpactQp: contact_tangents must be one of {core.CONTACT_TANGENTS}")
         if not self.control_period > 0:
             raise ValueError("PreImpactQp: control_period must be > 0")
         if not cfg.joint_limit_horizon > 0:

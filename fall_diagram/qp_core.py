@@ -30,6 +30,8 @@ import pydrake.solvers as _ps
 from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex, JointIndex
 from pydrake.solvers import MathematicalProgram, SolutionResult, SolverOptions
 
+from fall_diagram.config import CONTACT_TANGENTS
+
 KV = JacobianWrtVariable.kV
 
 
@@ -199,8 +201,9 @@ class ContactSet:
 
     def __init__(self, plant, contact_points: Sequence[ContactPoint], num_generators: int,
                  tangents: str = "world"):
-        if tangents not in ("world", "body"):
-            raise ValueError(f"contact_tangents must be 'world' or 'body', not {tangents!r}")
+        if tangents not in CONTACT_TANGENTS:
+            raise ValueError(f"contact_tangents must be one of {CONTACT_TANGENTS}, not "
+                             f"{tangents!r}")
         self.nc = len(contact_points)
         self.ng = int(num_generators)
         self.tangents = tangents

@@ -23,7 +23,7 @@ from typing import Any
 from pydrake.common.yaml import yaml_load, yaml_load_typed
 from pydrake.multibody.plant import ApplyMultibodyPlantConfig, MultibodyPlant
 
-from fall_diagram.config import METHODS, Scenario
+from fall_diagram.config import CONTACT_TANGENTS, METHODS, Scenario
 from fall_diagram.robot import HRP4_MOTORS
 
 __all__ = ["METHODS", "Scenario", "ScenarioError", "load_scenario", "scenario_names",
@@ -282,7 +282,7 @@ def validate_scenario(s: Scenario, where: str) -> None:
     for path, qp in (("controller.reshaping.qp", c.reshaping.qp), ("controller.flight.qp",
                      c.flight.qp), ("controller.adaptive.qp", c.adaptive.qp),
                      ("controller.adaptive.stance.qp", c.adaptive.stance.qp)):
-        _check(qp.contact_tangents in ("world", "body"), where, f"{path}.contact_tangents",
+        _check(qp.contact_tangents in CONTACT_TANGENTS, where, f"{path}.contact_tangents",
                f"must be 'world' or 'body', not {qp.contact_tangents!r}")
     _check(s.environment.floor_friction > 0, where, "environment.floor_friction", "must be > 0")
     _check(s.environment.floor_stiffness > 0, where, "environment.floor_stiffness", "must be > 0")

@@ -63,11 +63,12 @@ class GainQpConfig(QpSolverConfig):
     # Number of generators of the linearized friction cone per contact point (Ng).
     num_generators: int = 4
     # The tangents of each contact point's cone (and of the one-sided contact rows'
-    # frames): "world", from the world axes (on the floor the pyramid's edges along world
-    # x and y, so the QP's friction depends on the robot's heading, with a 90-degree
-    # period at Ng = 4), or "body", from the contact body's x axis projected on the
-    # contact plane (the pyramid turns with the body; docs/gain_qp.md).
-    contact_tangents: str = "world"
+    # frames): "body", from the contact body's x axis projected on the contact plane (the
+    # pyramid turns with the body, so the QP does not depend on the robot's heading), or
+    # "world", from the world axes (on the floor the pyramid's edges along world x and y:
+    # the QP's friction depends on the heading, with a 90-degree period at Ng = 4; the
+    # default up to 93473f8; docs/gain_qp.md).
+    contact_tangents: str = "body"
     # Coulomb friction coefficient mu of the linearized cone.
     friction_coefficient: float = 0.7
     # Weight of the posture set-point task on the actuated joints (eq. 1, 14).
@@ -238,11 +239,12 @@ class PreImpactQpConfig(QpSolverConfig):
     # Number of generators of the linearized friction cone per contact point (Ng).
     num_generators: int = 4
     # The tangents of each contact point's cone (and of the one-sided contact rows'
-    # frames): "world", from the world axes (on the floor the pyramid's edges along world
-    # x and y, so the QP's friction depends on the robot's heading, with a 90-degree
-    # period at Ng = 4), or "body", from the contact body's x axis projected on the
-    # contact plane (the pyramid turns with the body; docs/gain_qp.md).
-    contact_tangents: str = "world"
+    # frames): "body", from the contact body's x axis projected on the contact plane (the
+    # pyramid turns with the body, so the QP does not depend on the robot's heading), or
+    # "world", from the world axes (on the floor the pyramid's edges along world x and y:
+    # the QP's friction depends on the heading, with a 90-degree period at Ng = 4; the
+    # default up to 93473f8; docs/gain_qp.md).
+    contact_tangents: str = "body"
     # Coulomb friction coefficient mu of the linearized cone.
     friction_coefficient: float = 0.7
     # Contact rows: "acceleration" = the contact points do not accelerate,

@@ -200,7 +200,7 @@ class ContactSet:
     accelerations of the points (``update_jacobians``)."""
 
     def __init__(self, plant, contact_points: Sequence[ContactPoint], num_generators: int,
-                 tangents: str = "world"):
+                 tangents: str):
         if tangents not in CONTACT_TANGENTS:
             raise ValueError(f"contact_tangents must be one of {CONTACT_TANGENTS}, not "
                              f"{tangents!r}")

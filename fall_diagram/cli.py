@@ -235,8 +235,11 @@ def cmd_sweep(args) -> int:
     methods = None
     if args.methods:
         methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    families = None
+    if args.families:
+        families = [f.strip() for f in args.families.split(",") if f.strip()]
     campaign = load_campaign(args.file, args.campaign, set_values=parse_set_values(args.set),
-                             methods=methods)
+                             methods=methods, families=families)
     engine = make_engine(args.backend, args.workers, args.ray_address)
     out = Path(args.out) if args.out else Path("out") / "campaigns" / campaign.name
     check_writable(out)
@@ -298,6 +301,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "VALUE is YAML), e.g. --set controller.adaptive.limit_damper_weight=0")
     s.add_argument("--methods", help="comma-separated methods of every family instead "
                    "of the campaign file's, e.g. --methods adaptive")
+    s.add_argument("--families", help="comma-separated families of the campaign to run "
+                   "(default: all), e.g. --families pushes,walls")
     s = sub.add_parser("report", help="rebuild a campaign's report from its results.parquet")
     s.add_argument("dir", help="the campaign's output directory")
     s.add_argument("--out", help="write the report to this .md file (its plots into "

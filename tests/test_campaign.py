@@ -375,6 +375,70 @@ def test_sweep_set_and_methods_change_every_family():
         load_campaign(suite, set_values={"controller.adaptive.limit_dampr_weight": 0.0})
 
 
+def test_sweep_families_runs_only_those_families_with_the_same_falls():
+    """`sweep --families walls,pushes`: only those families' runs, each the same run (id,
+    scenario) as in the whole campaign, recorded for the manifest; an unknown family is
+    an error naming it and the file's families."""
+    whole = load_campaign(SUITE)
+    part = load_campaign(SUITE, families=["walls", "pushes"])
+    assert {r.family for r in part.runs} == {"walls", "pushes"}
+    expected = {r.run_id: r.scenario_yaml for r in whole.runs
+                if r.family in ("walls", "pushes")}
+    assert {r.run_id: r.scenario_yaml for r in part.runs} == expected
+    assert part.overrides["families"] == ["pushes", "walls"]
+    with pytest.raises(CampaignError, match="no family named 'wall'.*has drops, pushes"):
+        load_campaign(SUITE, families=["wall"])
+
+
+def test_heading_turns_the_robot_its_pushes_and_its_boxes_together():
+    """`heading_deg` turns the whole resolved fall about the vertical: every fall of the
+    suite, at 90 degrees, has its robot's yaw 90 degrees further, its position, velocity
+    and push forces turned, and its boxes where they were relative to the robot (centre
+    in the robot's heading frame, box yaw relative to the robot's); roll and pitch, the
+    push points and everything else unchanged."""
+    suite = SUITE
+    plain = {(r.family, r.sample): load_scenario(data=r.scenario_yaml)
+             for r in load_campaign(suite, methods=["adaptive"]).runs}
+    turned = load_campaign(suite, set_values={"heading_deg": 90.0}, methods=["adaptive"])
+    assert len(turned.runs) == len(plain)
+
+    def rot(v, psi):
+        c, s = math.cos(psi), math.sin(psi)
+        return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], *v[2:]])
+
+    boxes = 0
+    for r in turned.runs:
+        a, b = plain[(r.family, r.sample)], load_scenario(data=r.scenario_yaml)
+        np.testing.assert_allclose(b.initial.base_rpy[:2], a.initial.base_rpy[:2])
+        assert b.initial.base_rpy[2] == pytest.approx(a.initial.base_rpy[2] + math.pi / 2)
+        np.testing.assert_allclose(b.initial.base_xy, rot(a.initial.base_xy, math.pi / 2),
+                                   atol=1e-12)
+        np.testing.assert_allclose(b.initial.base_velocity,
+                                   rot(a.initial.base_velocity, math.pi / 2), atol=1e-12)
+        assert len(a.pushes) == len(b.pushes)
+        for pa, pb in zip(a.pushes, b.pushes):
+            np.testing.assert_allclose(pb.force, rot(pa.force, math.pi / 2), atol=1e-9)
+            assert pb.point == pa.point and pb.body == pa.body
+        assert len(a.environment.boxes) == len(b.environment.boxes)
+        for ba, bb in zip(a.environment.boxes, b.environment.boxes):
+            boxes += 1
+            # where the box is seen from the robot, in the robot's heading frame
+            rel_a = rot(np.subtract(ba.center[:2], a.initial.base_xy),
+                        -a.initial.base_rpy[2])
+            rel_b = rot(np.subtract(bb.center[:2], b.initial.base_xy),
+                        -b.initial.base_rpy[2])
+            np.testing.assert_allclose(rel_b, rel_a, atol=1e-9)
+            assert bb.center[2] == pytest.approx(ba.center[2])
+            assert (bb.rpy[2] - b.initial.base_rpy[2]) == pytest.approx(
+                ba.rpy[2] - a.initial.base_rpy[2])
+            assert bb.size == ba.size
+        assert b.initial.joint_positions == a.initial.joint_positions
+        assert b.controller == a.controller and b.initial.drop_height == a.initial.drop_height
+    assert boxes == 60  # the walls' and the tables'
+    with pytest.raises(CampaignError, match="heading_deg"):
+        load_campaign(suite, set_values={"heading_deg": "north"})
+
+
 def test_preimpact_table_counts_first_contacts_and_relaxed_ticks():
     """The report's pre-impact table from rows with known values: runs without a
     pre-impact stage are left out, the BIP distance is the median over every hand that

@@ -4,7 +4,7 @@ Each parameter edits the *raw* mapping of a scenario (the YAML data before typed
 so that the resolved scenario is the base scenario's own text plus the campaign's changes,
 and is validated by the same loader as any scenario file. Parameters are applied in the
 order of ``PARAMETERS`` (an obstacle's bearing is measured from the push direction, so the
-push comes first); a name with a dot is a field path into the scenario
+push comes first; the heading turns the result, so it comes last); a name with a dot is a field path into the scenario
 (``controller.adaptive.gain_weight``) and is applied last.
 """
 
@@ -187,6 +187,35 @@ def _obstacle(raw, value, ctx):
         "color": list(o.color)}]
 
 
+def _heading(raw, value, ctx):
+    """Turns the whole resolved scenario about the world's vertical axis through its origin
+    by `heading_deg` (after every other parameter): the robot's pose and velocity at
+    release, every push's force (its point is in the body's frame) and every box. The
+    plant's physics does not change under the turn (an isotropic floor, gravity along
+    z): what changes with the heading is what the controllers take from the world's
+    axes (docs/campaigns.md, "Headings")."""
+    psi = math.radians(float(value))
+    if not math.isfinite(psi):
+        raise ValueError(f"must be a finite angle, not {value!r}")
+    c, s = math.cos(psi), math.sin(psi)
+
+    def turn(v):
+        return [c * v[0] - s * v[1], s * v[0] + c * v[1], *v[2:]]
+
+    initial = _sub(raw, "initial")
+    rpy = _vector(initial, "base_rpy", [0.0, 0.0, 0.0])
+    # R = Rz(yaw) Ry(pitch) Rx(roll), so Rz(psi) R adds psi to the yaw
+    initial["base_rpy"] = [rpy[0], rpy[1], rpy[2] + psi]
+    initial["base_xy"] = turn(_vector(initial, "base_xy", [0.0, 0.0]))
+    initial["base_velocity"] = turn(_vector(initial, "base_velocity", [0.0, 0.0, 0.0]))
+    for push in raw.get("pushes") or []:
+        push["force"] = turn(_vector(push, "force", [0.0, 0.0, 0.0]))
+    for box in _sub(raw, "environment").get("boxes") or []:
+        box["center"] = turn(_vector(box, "center", [0.0, 0.0, 0.5]))
+        r = _vector(box, "rpy", [0.0, 0.0, 0.0])
+        box["rpy"] = [r[0], r[1], r[2] + psi]
+
+
 PARAMETERS: dict[str, Parameter] = {
     "drop_height": Parameter("m", "lowest sole point above the floor at release",
                              _set_initial("drop_height")),
@@ -224,6 +253,9 @@ PARAMETERS: dict[str, Parameter] = {
                                       _obstacle),
     "obstacle_height": Parameter("m", "obstacle height (a table's top, a wall's height)",
                                  _obstacle),
+    # last: it turns what the others set
+    "heading_deg": Parameter("deg", "the whole scenario (robot, pushes, boxes) turned about "
+                             "the vertical by this angle", _heading),
 }
 
 

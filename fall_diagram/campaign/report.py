@@ -333,11 +333,13 @@ def _yaml_value(value) -> str:
 
 def _sweep_options(manifest: dict) -> str:
     """The `fall-diagram sweep` options a campaign folder's manifest records beyond the
-    file and the workers: the campaign's name, --methods, --set, --keep-logs."""
+    file and the workers: the campaign's name, --methods, --families, --set, --keep-logs."""
     overrides = manifest.get("overrides") or {}
     text = f" --campaign {manifest['campaign']}" if manifest.get("campaign") else ""
     if overrides.get("methods"):
         text += " --methods " + ",".join(overrides["methods"])
+    if overrides.get("families"):
+        text += " --families " + ",".join(overrides["families"])
     for key, value in (overrides.get("set") or {}).items():
         text += f" --set {key}={_yaml_value(value)}"
     if any(s.get("keep_logs") for s in manifest.get("sessions", [])):

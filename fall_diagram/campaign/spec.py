@@ -177,13 +177,16 @@ def parse_set_values(items: list[str]) -> dict:
 
 def load_campaign(filename: str | Path, name: str | None = None, *,
                   set_values: dict | None = None,
-                  methods: list[str] | None = None) -> Campaign:
+                  methods: list[str] | None = None,
+                  families: list[str] | None = None) -> Campaign:
     """Loads, validates and resolves a campaign: every run, with its resolved scenario.
     Any mistake is a CampaignError naming the file and the field.
 
     set_values: parameters (or scenario field paths) set in every family on top of the
     file's (`fall-diagram sweep --set KEY=VALUE`): an ablation of the whole campaign.
-    methods: the methods of every family instead of the file's (`sweep --methods`)."""
+    methods: the methods of every family instead of the file's (`sweep --methods`).
+    families: only these of the file's families, by name (`sweep --families`); the falls
+    of each are the same as in the whole campaign."""
     filename = Path(filename)
     names = campaign_names(filename)
     if name is None:
@@ -209,6 +212,17 @@ def load_campaign(filename: str | Path, name: str | None = None, *,
     except Exception as e:  # noqa: BLE001
         raise CampaignError(f"{where}: {_explain(e)}") from None
     overrides = {}
+    if families is not None:
+        names_ = [f.name for f in config.families]
+        unknown = [f for f in families if f not in names_]
+        if unknown:
+            raise CampaignError(f"{where}: --families: no family named "
+                                f"{', '.join(repr(f) for f in unknown)} (has "
+                                f"{', '.join(names_)})")
+        if not families:
+            raise CampaignError(f"{where}: --families: name at least one of "
+                                f"{', '.join(names_)}")
+        overrides["families"] = [f.name for f in config.families if f.name in families]
     if methods is not None:
         config.methods = list(methods)
         for f in config.families:
@@ -221,6 +235,8 @@ def load_campaign(filename: str | Path, name: str | None = None, *,
     _validate(config, where if not overrides else f"{where} (with {overrides})")
     runs = []
     for i, family in enumerate(config.families):
+        if families is not None and family.name not in families:
+            continue
         runs += _family_runs(config, family, filename.resolve().parent,
                              f"{where}: families[{i}] ('{family.name}')")
     ids = [r.run_id for r in runs]

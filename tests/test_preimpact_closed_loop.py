@@ -575,17 +575,17 @@ def test_a_landed_hands_tasks_end_with_end_hand_tasks_at_landing(end_at_landing)
 
 def test_body_tangents_make_the_push_the_same_whatever_the_robots_heading():
     """The QPs' friction pyramids and one-sided contact frames from each contact body's x
-    axis (`contact_tangents: body` in the four QP configs): the forward push turned with
+    axis (`contact_tangents: body`, the four QP configs' default): the forward push turned with
     the robot by 45 degrees about the vertical is the same fall (first hand and its time,
     stop arrivals, the 10 ms IMU peak within 10 %; the plant's friction is isotropic).
-    With the world's axes (the default) the 45-degree fall is another one (the other hand
+    With the world's axes (`world`, the default up to 93473f8) the 45-degree fall is another one (the other hand
     first, two stop arrivals: drake 1.58 with DAQP and 1.51.1 with Clarabel alike),
     docs/gain_qp.md."""
     import math
 
     from fall_diagram.simulate import run
 
-    def fall(yaw: float, tangents: str):
+    def fall(yaw: float, tangents):
         s = load_scenario(SCENARIOS / "push_forward.yaml")
         s.initial.base_rpy = [0.0, 0.0, yaw]
         fx, fy, fz = s.pushes[0].force
@@ -593,7 +593,10 @@ def test_body_tangents_make_the_push_the_same_whatever_the_robots_heading():
                              fx * math.sin(yaw) + fy * math.cos(yaw), fz]
         c = s.controller
         for qp in (c.reshaping.qp, c.flight.qp, c.adaptive.qp, c.adaptive.stance.qp):
-            qp.contact_tangents = tangents
+            if tangents is None:  # the defaults
+                assert qp.contact_tangents == "body"
+            else:
+                qp.contact_tangents = tangents
         s.duration = 1.6  # the landing at 0.87 s, its absorption and stop arrivals
         m = run(s, "adaptive", record=False).metrics
         assert m["qp_failures"] == 0 and m["preimpact_qp_failures"] == 0
@@ -603,7 +606,7 @@ def test_body_tangents_make_the_push_the_same_whatever_the_robots_heading():
     def outcome(m):
         return m["first_contact_body"], m["stop_arrivals"]
 
-    body = [fall(yaw, "body") for yaw in (0.0, math.pi / 4)]
+    body = [fall(yaw, None) for yaw in (0.0, math.pi / 4)]
     assert outcome(body[0]) == outcome(body[1])
     assert abs(body[0]["first_contact_time_s"] - body[1]["first_contact_time_s"]) < 1.5e-3
     peaks = [m["peak_imu_accel_z_filtered_mps2"] for m in body]

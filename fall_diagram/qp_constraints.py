@@ -24,12 +24,19 @@ from fall_diagram.qp_core import KV, ContactSet, contact_rotation, rigid_basis
 class ContactVelocityRows:
     """Eq. (11): S_M ((-vbar - V)/dT <= J qdd + Jdot v <= (vbar - V)/dT).
 
-    mode "body": the 6D spatial velocity (world) of each contact body at the centroid of
-    its points (the paper's S_M J, non-redundant); "3d": every point's world velocity;
-    "normal": every point's normal velocity. one_sided: only the velocity *into* the
-    surface must fall to vbar within dT; along the surface and away from it the next
-    velocity may stay at its current value when that exceeds vbar (rows of the linear
-    part expressed in the contact frame (t1, t2, n), n last)."""
+    mode "body": the 6D spatial velocity of each contact body at the centroid of its
+    points (the paper's S_M J, non-redundant); "3d": every point's velocity; "normal":
+    every point's normal velocity. one_sided: only the velocity *into* the surface must
+    fall to vbar within dT; along the surface and away from it the next velocity may stay
+    at its current value when that exceeds vbar (rows of the linear part expressed in the
+    contact frame (t1, t2, n), n last).
+
+    The bounds are a box, so the frame of the rows matters. With the contact set's
+    tangents "body" every row is in the contact frame (t1 along the body's x axis): the
+    angular rows of "body" too (t1, t2: rolling, n: twisting), and the two-sided rows; the
+    box turns with the body and the rows do not depend on the robot's heading. With
+    tangents "world" (the construction up to 93473f8) the angular and two-sided rows are
+    in the world's axes."""
 
     def __init__(self, contacts: ContactSet, mode: str, one_sided: bool, vbar: float,
                  vbar_angular: float):
@@ -38,6 +45,9 @@ class ContactVelocityRows:
         self.one_sided = bool(one_sided)
         nc, nb = contacts.nc, len(contacts.groups)
         self.rows = {"3d": 3 * nc, "normal": nc, "body": 6 * nb}[mode]
+        # every row in the contact frames (tangents "body"), or the world's axes but the
+        # one-sided linear rows ("world")
+        self.contact_frames = contacts.tangents == "body"
         # rows along the contact normal (kept two-sided: no sinking into the surface)
         self.normal_rows = {"3d": np.arange(nc) * 3 + 2, "normal": np.arange(nc),
                             "body": np.arange(nb) * 6 + 5}[mode]
@@ -83,12 +93,15 @@ class ContactVelocityRows:
                     ctx, KV, frame, centroid, W, W)
                 bias[6 * i:6 * i + 6] = plant.CalcBiasSpatialAcceleration(
                     ctx, KV, frame, centroid, W, W).get_coeffs()
-                if self.one_sided:
-                    R = self._R_body[i]
+                R = self._R_body[i]
+                if self.contact_frames:
+                    A[6 * i:6 * i + 3] = R @ A[6 * i:6 * i + 3]
+                    bias[6 * i:6 * i + 3] = R @ bias[6 * i:6 * i + 3]
+                if self.one_sided or self.contact_frames:
                     A[6 * i + 3:6 * i + 6] = R @ A[6 * i + 3:6 * i + 6]
                     bias[6 * i + 3:6 * i + 6] = R @ bias[6 * i + 3:6 * i + 6]
         elif self.mode == "3d":
-            R = self._R3 if self.one_sided else None
+            R = self._R3 if (self.one_sided or self.contact_frames) else None
             A[:] = contacts.Jc if R is None else R @ contacts.Jc
             bias[:] = contacts.Jdv if R is None else R @ contacts.Jdv
         else:

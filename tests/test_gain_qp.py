@@ -26,6 +26,7 @@ from fall_diagram.gain_qp import (
     available_solvers,
     friction_cone_generators,
 )
+from fall_diagram.qp_core import contact_rotation, resolve_frame
 
 REPO = Path(__file__).resolve().parents[1]
 HRP4_URDF = REPO / "models" / "hrp4" / "hrp4.urdf"
@@ -241,10 +242,17 @@ def check_solution(case: Case, qp: GainQp, sol, rtol=1e-6):
     H, C = dynamics(plant, ctx)
     J = stacked_point_jacobian(plant, ctx, case.points)
     f = sol.contact_forces_W.reshape(-1)
-    # contact forces are G lambda with the generators of each point
+    # contact forces are G lambda with the generators of each point (the first tangent
+    # along the point's body's x axis with tangents "body", the world's with "world")
     cfg = qp.config
+
+    def tangent(c):
+        if cfg.contact_tangents == "world":
+            return None
+        return resolve_frame(plant, c.body_name).CalcRotationMatrixInWorld(ctx).matrix()[:, 0]
+
     G = [friction_cone_generators(c.normal_W, cfg.friction_coefficient,
-                                  cfg.num_generators) for c in case.points]
+                                  cfg.num_generators, tangent(c)) for c in case.points]
     lam = sol.lambda_.reshape(len(case.points), cfg.num_generators)
     f2 = np.concatenate([G[i] @ lam[i] for i in range(len(case.points))])
     np.testing.assert_allclose(f, f2, atol=1e-9 * (1 + np.abs(f).max()))
@@ -295,6 +303,11 @@ def check_contact_velocity(case, qp, sol):
             ab = plant.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, frame, P, W,
                                                    W).get_coeffs()
             v_next = Jb @ v + dT * (Jb @ sol.qdd + ab)
+            if cfg.contact_tangents == "body":
+                # the box in the body's contact frame (t1 along its x axis, n last)
+                n = np.mean([c.normal_W for c in case.points if c.body_name == b], axis=0)
+                R = contact_rotation(n, frame.CalcRotationMatrixInWorld(ctx).matrix()[:, 0])
+                v_next = np.concatenate([R @ v_next[:3], R @ v_next[3:]])
             assert np.all(np.abs(v_next[:3]) <= cfg.contact_angular_velocity_bound + tol)
             assert np.all(np.abs(v_next[3:]) <= cfg.contact_velocity_bound + tol)
     else:
@@ -308,6 +321,9 @@ def check_contact_velocity(case, qp, sol):
             v_next = Jp @ v + dT * (Jp @ sol.qdd + a)
             if cfg.contact_velocity_mode == "normal":
                 v_next = np.array([np.dot(c.normal_W, v_next)])
+            elif cfg.contact_tangents == "body":
+                v_next = contact_rotation(
+                    c.normal_W, frame.CalcRotationMatrixInWorld(ctx).matrix()[:, 0]) @ v_next
             assert np.all(np.abs(v_next) <= cfg.contact_velocity_bound + tol), v_next
 
 
@@ -785,6 +801,51 @@ def test_hrp4_post_impact_state():
     check_solution(case, qp, sol)
     check_contact_velocity(case, qp, sol)
     assert sol.K_S.shape == (12,)
+
+
+def _turned_about_the_vertical(plant, ctx, psi: float):
+    """A copy of ctx with the floating base (pose and velocity) turned by psi about the
+    world's z axis through its origin; the joints as they were."""
+    from pydrake.math import RotationMatrix
+
+    turned = ctx.Clone()
+    body = plant.GetBodyByName("body")
+    Rz = RotationMatrix.MakeZRotation(psi)
+    plant.SetFreeBodyPose(turned, body, RigidTransform(Rz) @ plant.GetFreeBodyPose(ctx, body))
+    v = plant.GetVelocities(ctx).copy()
+    v[0:3] = Rz.matrix() @ v[0:3]  # the floating joint's w_WB and v_WB, in the world
+    v[3:6] = Rz.matrix() @ v[3:6]
+    plant.SetVelocities(turned, v)
+    return turned
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_hrp4_gains_are_the_same_at_every_heading(seed):
+    """The defaults' gain QP (slack eq. (11) rows in "body" mode, one-sided, tangents from
+    the bodies) on a landing whose soles rock (0.5 rad/s about a horizontal axis, above
+    the angular bound's 0.1): the same state turned by 45 degrees about the vertical
+    gives the same gains and torques, since the friction pyramids and every eq. (11) row,
+    angular ones included, are in the contact bodies' frames. With the world's tangents
+    (and rows in the world's axes) the same two states give other gains: the test sees a
+    heading dependence where there is one."""
+    plant = hrp4_plant()
+    case = hrp4_case(plant, seed=seed)
+    v = plant.GetVelocities(case.ctx).copy()
+    v[0:3] += [0.4, -0.3, 0.0]  # the whole robot rocking: the soles turn too
+    plant.SetVelocities(case.ctx, v)
+
+    def solve(tangents, psi):
+        qp = make_gain_qp(plant, GainQpConfig(contact_tangents=tangents), case.selected)
+        sol = qp.solve(_turned_about_the_vertical(plant, case.ctx, psi), case.points,
+                       case.q_ref, case.v_ref, case.q_posture)
+        assert sol.success, sol.status
+        return np.concatenate([sol.K_S, sol.B_S, sol.tau])
+
+    assert GainQpConfig().contact_tangents == "body"
+    a, b = solve("body", 0.0), solve("body", math.pi / 4)
+    np.testing.assert_allclose(b, a, rtol=1e-5, atol=1e-5 * np.abs(a).max())
+    a, b = solve("world", 0.0), solve("world", math.pi / 4)
+    assert np.abs(b - a).max() > 0.01 * np.abs(a).max()
 
 
 def test_hrp4_static_stance_forces_sum_to_weight():

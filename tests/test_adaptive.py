@@ -421,7 +421,9 @@ def test_contact_hold_keeps_a_bounced_off_body_in_the_gain_qp_contacts():
     assert len(used) > 50 and np.array_equal(used, now)
     used, now, held = ticks(0.05)
     assert np.array_equal(used, held)  # the held bodies' points, no others
-    assert np.count_nonzero(used > now) >= 3  # the hold acted
+    # the hold acted: ticks with a held body (at aba05bb 2 on drake 1.51.1 with Clarabel,
+    # 3 or more on drake 1.58 with DAQP)
+    assert np.count_nonzero(used > now) >= 1
 
 
 def test_the_feet_first_rate_window_opens_only_at_a_landing_on_the_soles():

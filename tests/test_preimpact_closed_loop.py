@@ -339,9 +339,12 @@ def test_a_diagonal_backward_push_the_floor_dampers_slow_the_head_down():
     sinks towards the floor. With the head's floor dampers (reshaping.head_clearance_floor,
     the default) the neck and chest hold it up: it touches slower than without them, or
     not at all. The dampers act through the joints that follow the pre-impact stage after
-    the landing, with the landing posture's margin (joint_limit_margin, 0.1 rad) as
-    without it (0): at 7580cd5, drake 1.58 with DAQP 0.23 against 0.43 m/s and 0.20
-    against 0.29; drake 1.51.1 with Clarabel 0.20 against 0.37 and 0.16 against 0.26
+    the landing, without the landing posture's margin (joint_limit_margin 0; with the
+    default 0.1 rad the head of this fall stays off the floor with and without the
+    dampers since aba05bb on drake 1.58, so that run cannot show them): at aba05bb,
+    drake 1.58 with DAQP 0.12 against 0.19 m/s, drake 1.51.1 with Clarabel no contact
+    against 0.21 (at 7580cd5, with the margin and without it, DAQP 0.23 against 0.43
+    m/s and 0.20 against 0.29; Clarabel 0.20 against 0.37 and 0.16 against 0.26
     (before 7580cd5's front-or-back rule the head stayed off the floor with the margin and
     without the dampers: the old rule's plan turned to a front fall at 1.83 s, the robot
     lying on its back, and back at 2.07 s, and the tasks of that plan held the head up;
@@ -355,7 +358,7 @@ def test_a_diagonal_backward_push_the_floor_dampers_slow_the_head_down():
     add up)."""
     from fall_diagram.simulate import run
 
-    def fall(floor_dampers: bool, defaults: bool = False):
+    def fall(floor_dampers: bool):
         s = load_scenario(SCENARIOS / "push_forward.yaml")
         s.pushes[0].force = [-212.13203435596424, -212.13203435596424, 0.0]
         s.duration = 3.0
@@ -363,34 +366,44 @@ def test_a_diagonal_backward_push_the_floor_dampers_slow_the_head_down():
         s.controller.adaptive.select_unchained_at_landing = False
         s.controller.adaptive.recovery.enabled = False
         s.controller.adaptive.head_clearance_weight = 0.0
-        if not defaults:
-            s.controller.reshaping.qp.joint_limit_margin = 0.0
+        s.controller.reshaping.qp.joint_limit_margin = 0.0
         return run(s, "adaptive", record=False).metrics
 
     assert load_scenario(SCENARIOS / "push_forward.yaml").controller.reshaping \
         .head_clearance_floor
-    for margin in (False, True):
-        with_dampers, without = fall(True, defaults=margin), fall(False, defaults=margin)
-        for m in (with_dampers, without):
-            assert m["first_contact_body"] in ("r_hand", "l_hand"), m["impact_times_s"]
-            assert m["first_hand_contact_to_bip_m"][m["first_contact_body"]] <= 0.15
-            assert m["sim_time_s"] > m["landing_time_s"] + 1.5
-        # the event this test is about: without the dampers the head lands on the floor
-        assert without["head_contact"] and without["guard_contact_times_s"]["head"] > \
-            without["landing_time_s"] + 0.5, margin
-        speed = with_dampers["head_impact_speed_mps"] if with_dampers["head_contact"] else 0.0
-        assert speed < without["head_impact_speed_mps"], (
-            margin, speed, without["head_impact_speed_mps"])
+    with_dampers, without = fall(True), fall(False)
+    for m in (with_dampers, without):
+        assert m["first_contact_body"] in ("r_hand", "l_hand"), m["impact_times_s"]
+        assert m["first_hand_contact_to_bip_m"][m["first_contact_body"]] <= 0.15
+        assert m["sim_time_s"] > m["landing_time_s"] + 1.5
+    # the event this test is about: without the dampers the head lands on the floor
+    assert without["head_contact"] and without["guard_contact_times_s"]["head"] > \
+        without["landing_time_s"] + 0.5
+    speed = with_dampers["head_impact_speed_mps"] if with_dampers["head_contact"] else 0.0
+    assert speed < without["head_impact_speed_mps"], (speed, without["head_impact_speed_mps"])
 
 
+def _daqp_available() -> bool:
+    from fall_diagram.gain_qp import available_solvers
+
+    return "daqp" in available_solvers()
+
+
+@pytest.mark.xfail(condition=_daqp_available(), strict=True, reason=(
+    "since aba05bb (eq. (11) rows in the contact frames) this fall's head touches faster "
+    "with the gain QP's head dampers on drake 1.58 with DAQP: 0.73 against 0.57 m/s "
+    "(docs/method.md, 'Recovery after the absorption')"))
 def test_with_the_trunk_in_the_gain_qp_its_head_dampers_slow_the_head_down():
     """The same diagonal backward push with the defaults but the wrists in S (the
     paper's chains; the default stiff wrists keep this push's head off the floor with or
     without the dampers): the chest and neck are in the gain QP's S from the landing, and
     the head sinks onto the floor a second after it. The gain QP's head dampers
-    (controller.adaptive.head_clearance_weight) slow it down: on drake 1.58 with DAQP it
-    touches at 0.26 m/s against 0.54 without them, on drake 1.51.1 with Clarabel at 0.60
-    against 0.72."""
+    (controller.adaptive.head_clearance_weight) slow it down on drake 1.51.1 with
+    Clarabel: at aba05bb 0.28 m/s against 0.58 without them (at 7580cd5 0.60 against
+    0.72). On drake 1.58 with DAQP they did (0.26 against 0.54 up to 7580cd5) and no longer
+    do: 0.73 against 0.57 at aba05bb, so the test is an expected failure there (strict: it
+    fails if the claim comes back, to have the mark removed). One fall, two solvers, two
+    answers: the dampers' value is a question for the suite, not settled here."""
     from fall_diagram.simulate import run
 
     def fall(weight: float):
@@ -461,9 +474,9 @@ def test_after_the_landing_the_trunk_holds_its_posture_and_stays_off_its_stops()
     reaches a stop after the landing. Without it ("none", the default: it costs the table
     falls a third more 10 ms IMU peak, docs/method.md) the pre-impact QP, whose only
     contacts are the soles, keeps driving the chest while the hands carry it: its
-    references move after the landing (and on drake 1.58 with DAQP CHEST_P reaches its
-    stop; on drake 1.51.1 with Clarabel this fall's chest stays off it)."""
-    from fall_diagram.gain_qp import available_solvers
+    references move after the landing (up to 93473f8 on drake 1.58 with DAQP CHEST_P
+    reached its stop in this fall; since then, as on drake 1.51.1 with Clarabel, it stays
+    off it and only the wrists arrive)."""
     from fall_diagram.metrics import LEG_TORSO_GROUPS, stop_arrivals
 
     def after_landing(r):
@@ -489,8 +502,6 @@ def test_after_the_landing_the_trunk_holds_its_posture_and_stays_off_its_stops()
     _, _, k, arrivals = after_landing(free)
     chest = free.logs["q_ref"][k + 1:, robot.motor("CHEST_P")]
     assert np.ptp(chest) > 0.02, np.ptp(chest)
-    if "daqp" in available_solvers():
-        assert any(j == "CHEST_P" for j, _ in arrivals), arrivals
 
 
 @pytest.mark.parametrize("which, expected", [

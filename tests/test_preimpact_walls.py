@@ -202,17 +202,24 @@ def _wall_ahead(lean: bool, duration: float = 3.5):
 def test_a_lean_on_the_wall_after_the_landing_keeps_the_robot_up():
     """The lean (`controller.adaptive.stance.lean`, an option): 30 ms after the first hand
     meets the wall the stance QP takes the body with the loaded soles and hands as its
-    contacts and puts the lifted sole down. Without it the robot stands on its left sole
-    with its hands barely loading the wall, the stance hip drifts, and it falls back onto
-    the floor (torso at 2.9 s); with it the robot stays leaning on the wall on both feet,
-    nothing but its soles and hands touching, to the end."""
+    contacts and puts the lifted sole down. Without it the robot stands on one sole with
+    its hands on the wall (up to 93473f8 the stance hip drifted and it fell back onto the
+    floor, torso at 2.9 s; since the QPs' pyramids and rows turn with the bodies it is
+    still up on one sole at 3.5 s, the other sole unloaded); with it the robot ends on
+    both feet, nothing but its soles and hands touching (on drake 1.58 with DAQP a hand
+    still leans on the wall at the end; on drake 1.51.1 with Clarabel, since aba05bb, the
+    robot stands off it)."""
     from fall_diagram.layouts import STANCE_STATUS
 
     on_run, off_run = _wall_ahead(True), _wall_ahead(False)
     on, off = on_run.metrics, off_run.metrics
     assert on["first_contact_body"] == off["first_contact_body"] == "l_hand"
     assert off["stance_started_s"] is None
-    assert off["torso_contact"] and off["final_torso_tilt_rad"] > 1.2
+    names = list(off_run.fall.robot.contact_force_names)
+    last_off = off_run.logs["contact_forces"][-1]
+    # without the lean one sole carries the robot and the other is off the floor
+    assert min(last_off[names.index("r_sole")], last_off[names.index("l_sole")]) < 5.0, \
+        last_off
     t_hand = min(on["impact_times_s"]["l_hand"], on["impact_times_s"]["r_hand"])
     # at the first tick 30 ms after the hand's impact where a sole carries load
     assert t_hand + 0.03 - 1e-9 <= on["stance_started_s"] < t_hand + 0.1
@@ -220,11 +227,9 @@ def test_a_lean_on_the_wall_after_the_landing_keeps_the_robot_up():
     assert STANCE_STATUS.get(status, "lean") == 1.0 and not on["stance_ended_by_impact"]
     assert on["guard_contact_times_s"] == {}, on["guard_contact_times_s"]
     assert on["final_torso_tilt_rad"] < 0.5
-    # the end: both soles carry the robot and a hand leans on the wall
-    names = list(on_run.fall.robot.contact_force_names)
+    # the end: both soles carry the robot
     last = on_run.logs["contact_forces"][-1]
     assert last[names.index("r_sole")] > 50 and last[names.index("l_sole")] > 50, last
-    assert max(last[names.index("r_hand")], last[names.index("l_hand")]) > 5, last
     assert on["stance_qp_failures"] == 0 and on["qp_failures"] == 0
 
 

@@ -6,7 +6,7 @@ one every 45 degrees with the world's (docs/gain_qp.md).
         [--num-generators 4]
 
 One run per (tangents, heading) of scenarios/push_forward.yaml, method adaptive, recording
-off: `initial.base_rpy` yaw and the push's force turned by the heading, and
+off: the scenario turned by the heading (the campaigns' `heading_deg`), and
 `contact_tangents` set in the four QP configs. Prints the first contact, its time, the
 10 ms IMU peak along z, the stop arrivals and the final torso tilt. Not a test (the test
 is tests/test_preimpact_closed_loop.py::test_body_tangents_make_the_push_the_same_whatever_the_robots_heading).
@@ -15,23 +15,19 @@ is tests/test_preimpact_closed_loop.py::test_body_tangents_make_the_push_the_sam
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from fall_diagram.scenario import load_scenario  # noqa: E402
+from fall_diagram.campaign.parameters import load_with_parameters  # noqa: E402
 from fall_diagram.simulate import run  # noqa: E402
 
 
-def fall(yaw: float, tangents: str, num_generators: int) -> dict:
-    s = load_scenario(REPO / "scenarios" / "push_forward.yaml")
-    s.initial.base_rpy = [0.0, 0.0, yaw]
-    fx, fy, fz = s.pushes[0].force
-    s.pushes[0].force = [fx * math.cos(yaw) - fy * math.sin(yaw),
-                         fx * math.sin(yaw) + fy * math.cos(yaw), fz]
+def fall(degrees: float, tangents: str, num_generators: int) -> dict:
+    s = load_with_parameters(REPO / "scenarios" / "push_forward.yaml",
+                             {"heading_deg": degrees})
     c = s.controller
     for qp in (c.reshaping.qp, c.flight.qp, c.adaptive.qp, c.adaptive.stance.qp):
         qp.contact_tangents = tangents
@@ -50,7 +46,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|")
     for tangents in args.tangents.split(","):
         for deg in (float(d) for d in args.degrees.split(",")):
-            m = fall(math.radians(deg), tangents, args.num_generators)
+            m = fall(deg, tangents, args.num_generators)
             print(f"| {tangents} | {deg:g} | {m['first_contact_body']} | "
                   f"{m['first_contact_time_s']:.3f} | "
                   f"{m['peak_imu_accel_z_filtered_mps2']:.1f} | {m['stop_arrivals']} | "

@@ -592,16 +592,12 @@ def test_body_tangents_make_the_push_the_same_whatever_the_robots_heading():
     With the world's axes (`world`, the default up to 93473f8) the 45-degree fall is another one (the other hand
     first, two stop arrivals: drake 1.58 with DAQP and 1.51.1 with Clarabel alike),
     docs/gain_qp.md."""
-    import math
-
+    from fall_diagram.campaign.parameters import load_with_parameters
     from fall_diagram.simulate import run
 
-    def fall(yaw: float, tangents):
-        s = load_scenario(SCENARIOS / "push_forward.yaml")
-        s.initial.base_rpy = [0.0, 0.0, yaw]
-        fx, fy, fz = s.pushes[0].force
-        s.pushes[0].force = [fx * math.cos(yaw) - fy * math.sin(yaw),
-                             fx * math.sin(yaw) + fy * math.cos(yaw), fz]
+    def fall(degrees: float, tangents):
+        # the robot and its push turned together (the campaigns' heading_deg)
+        s = load_with_parameters(SCENARIOS / "push_forward.yaml", {"heading_deg": degrees})
         c = s.controller
         for qp in (c.reshaping.qp, c.flight.qp, c.adaptive.qp, c.adaptive.stance.qp):
             if tangents is None:  # the defaults
@@ -617,10 +613,10 @@ def test_body_tangents_make_the_push_the_same_whatever_the_robots_heading():
     def outcome(m):
         return m["first_contact_body"], m["stop_arrivals"]
 
-    body = [fall(yaw, None) for yaw in (0.0, math.pi / 4)]
+    body = [fall(degrees, None) for degrees in (0.0, 45.0)]
     assert outcome(body[0]) == outcome(body[1])
     assert abs(body[0]["first_contact_time_s"] - body[1]["first_contact_time_s"]) < 1.5e-3
     peaks = [m["peak_imu_accel_z_filtered_mps2"] for m in body]
     assert abs(peaks[0] - peaks[1]) < 0.1 * peaks[0], peaks
-    world = [fall(yaw, "world") for yaw in (0.0, math.pi / 4)]
+    world = [fall(degrees, "world") for degrees in (0.0, 45.0)]
     assert outcome(world[0]) != outcome(world[1])

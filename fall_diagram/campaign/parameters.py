@@ -12,11 +12,16 @@ from __future__ import annotations
 
 import dataclasses as dc
 import math
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.common.yaml import yaml_dump, yaml_load
 from pydrake.math import RollPitchYaw, RotationMatrix
+
+from fall_diagram.config import Scenario
+from fall_diagram.scenario import load_scenario
 
 
 @dc.dataclass(frozen=True)
@@ -287,3 +292,16 @@ def apply_parameters(raw: dict, values: dict[str, Any], obstacle=None) -> None:
             if not isinstance(node, dict):
                 raise ValueError(f"parameter '{name}': '{key}' is not a mapping")
         node[leaf] = values[name]
+
+
+def load_with_parameters(filename, values: dict[str, Any]) -> Scenario:
+    """The scenario of a one-scenario file with campaign parameter values applied (for
+    example {"heading_deg": 45.0}: the same fall turned), validated like any scenario."""
+    raw = yaml_load(filename=str(filename))
+    if len(raw) != 1:
+        raise ValueError(f"{filename}: holds {len(raw)} scenarios, not one")
+    (name, body), = raw.items()
+    apply_parameters(body, values)
+    scenario = load_scenario(data=yaml_dump({name: body}))
+    scenario.base_dir = str(Path(filename).resolve().parent)  # relative paths as from the file
+    return scenario
